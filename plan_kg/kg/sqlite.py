@@ -15,6 +15,7 @@ import hashlib
 import os
 import shutil
 import sqlite3
+from contextlib import contextmanager
 from importlib import resources
 from itertools import islice
 from pathlib import Path
@@ -84,12 +85,9 @@ class SqliteStore:
         if batch_size < 1:
             raise PlanKGError(f"batch size must be at least 1, not {batch_size}")
         db = self._db
-        db.execute("BEGIN IMMEDIATE")
-        try:
+        with self._transaction():
             if self._meta("starter") == "1":
-                db.execute("DELETE FROM edge")
-                db.execute("DELETE FROM concept")
-                db.execute("DELETE FROM relation")
+                self._delete_all()
             db.execute("INSERT OR REPLACE INTO meta VALUES ('starter', '0')")
             fresh = not db.execute("SELECT EXISTS (SELECT 1 FROM concept)").fetchone()[0]
             if fresh:  # one sorted build at the end is faster than inserting into the index row by row
@@ -97,7 +95,7 @@ class SqliteStore:
             ids = _ConceptIds(db, fresh)
             relations = dict(db.execute("SELECT name, id FROM relation"))
             # Staged without an index, then merged in key order: sorted inserts into the key's B-tree are
-            # several times faster than random ones, and the rollback below undoes both.
+            # several times faster than random ones, and a rollback undoes both.
             db.execute("CREATE TEMP TABLE staged (head INTEGER, relation INTEGER, tail INTEGER, weight REAL)")
             known = ids.known
             concept_id = ids.of
@@ -134,10 +132,6 @@ class SqliteStore:
             db.execute("DROP TABLE temp.staged")
             if fresh:
                 db.execute(_CONCEPT_INDEX)
-            db.execute("COMMIT")
-        except BaseException:
-            db.execute("ROLLBACK")
-            raise
         return ImportCounts(received, imported)
 
     def subgraph(self, seeds, relations=None, hops=1, top_k=10, min_weight=0.0):
@@ -187,17 +181,24 @@ class SqliteStore:
         }
 
     def clear(self) -> None:
-        db = self._db
-        db.execute("BEGIN IMMEDIATE")
+        with self._transaction():
+            self._delete_all()
+            self._db.execute("INSERT OR REPLACE INTO meta VALUES ('starter', '0')")
+
+    @contextmanager
+    def _transaction(self):
+        """All or nothing: an error or Ctrl-C inside rolls back everything, so the store stays as it was."""
+        self._db.execute("BEGIN IMMEDIATE")
         try:
-            db.execute("DELETE FROM edge")
-            db.execute("DELETE FROM concept")
-            db.execute("DELETE FROM relation")
-            db.execute("INSERT OR REPLACE INTO meta VALUES ('starter', '0')")
-            db.execute("COMMIT")
+            yield
         except BaseException:
-            db.execute("ROLLBACK")
+            self._db.execute("ROLLBACK")
             raise
+        self._db.execute("COMMIT")
+
+    def _delete_all(self) -> None:
+        for table in ("edge", "concept", "relation"):
+            self._db.execute(f"DELETE FROM {table}")
 
     def close(self) -> None:
         self._db.close()
