@@ -113,13 +113,17 @@ class Planners:
             self._base.admissible()  # embeds the steps once (cached on disk)
         return self._base
 
+    def nearest(self, example: Example) -> Example | None:
+        """The most similar other task in the pool: LLMaP's one exemplar."""
+        return next(iter(self.pool().nearest(example)), None)
+
     def exemplar(self, example: Example) -> str | None:
         """PLAN gets the exemplar LLMaP retrieves (the nearest other task's program), so the two differ only
         in what each adds: PLAN its knowledge prompt, LLMaP its sampling and scoring. A 270M base model
         cannot keep the step format with no exemplar at all, as the paper's PLAN does with GPT-3."""
         from plan_kg.datasets import format_program
 
-        nearest = next(iter(self.pool().nearest(example)), None)
+        nearest = self.nearest(example)
         return format_program(nearest.task, list(nearest.steps)) if nearest else None
 
     def get(self, name: str) -> Callable[[Example], dict]:
@@ -154,8 +158,7 @@ class Planners:
         settings = baselines.LLMaPSettings.resolve()
 
         def run_llmap(example: Example) -> dict:
-            exemplar = next(iter(self.pool().nearest(example)), None)
-            return baselines.llmap(example, base.backend, admissible, exemplar, settings=settings,
+            return baselines.llmap(example, base.backend, admissible, self.nearest(example), settings=settings,
                                    max_steps=limits["max_steps"], done=done, seed=seed)
 
         return run_llmap

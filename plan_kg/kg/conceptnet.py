@@ -127,7 +127,7 @@ class ConceptNetReader:
                             blank += 1
                         if blank == len(lines):
                             continue
-                        parse = self._triples if self._format(lines[blank]) == "triples" else self._assertions
+                        parse = self._parser(lines[blank])
                         first, lines = first + blank, lines[blank:]
                     yield from parse(lines, first)
             except (EOFError, gzip.BadGzipFile, zlib.error) as error:
@@ -160,12 +160,13 @@ class ConceptNetReader:
             self.counts.rows_read += len(lines)
             yield first, lines
 
-    def _format(self, first: str) -> str:
+    def _parser(self, first: str):
+        """The block parser for the file whose first non-blank line is ``first``."""
         columns = first.split("\t")
         if len(columns) == 5 and columns[1].startswith("/r/"):
-            return "assertions"
+            return self._assertions
         if len(columns) in (3, 4) and _RELATION_NAME.match(columns[0]):
-            return "triples"
+            return self._triples
         raise PlanKGError(
             f"{self.path} is not a ConceptNet file: expected the 5.7 assertions dump "
             "(5 tab-separated columns) or Relation<TAB>head<TAB>tail triples"
