@@ -239,7 +239,8 @@ class CountingTranslator:
         return self.real.embed(texts)
 
 
-def test_admissible_embeddings_are_cached_on_disk(translator):
+def test_admissible_embeddings_are_cached_on_disk(translator, tmp_path, monkeypatch):
+    monkeypatch.setenv("PLAN_KG_CACHE", str(tmp_path))  # an empty cache, whatever earlier runs left in the shared one
     counting = CountingTranslator(translator)
     first = AdmissibleSteps(["open fridge", "close fridge", "grab milk"], counting)
     assert counting.calls == 1
