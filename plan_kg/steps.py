@@ -84,8 +84,9 @@ def write_plan(
             written.stop_reason = "done"
             break
         looped = repeated_block(written.steps + [step])
-        if looped or written.steps.count(step) >= 2:  # a third time: going round a longer loop
+        if looped:  # the last `looped` steps came round again: keep one copy (the new step is not added)
             del written.steps[len(written.steps) + 1 - looped :]
+        if looped or written.steps.count(step) >= 2:  # or a third time: going round a longer loop
             written.stop_reason = "repeat"
             break
         written.steps.append(step)
