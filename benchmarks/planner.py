@@ -1,6 +1,6 @@
 """Time per plan, split by stage, for PLAN and for an LLMaP-style loop with the same model, in one run.
 
-    NLTK_DATA=../shared/data/nltk_data python benchmarks/planner.py --tasks 20 --llmap-tasks 5
+    python benchmarks/planner.py --tasks 20 --llmap-tasks 5 [--data ../shared/data/robothow]
 
 Prints a table (and --json) of median seconds per plan: parsing, retrieval, adaption, knowledge
 translation, generation, step translation; and the share of the non-generation stages in generation time.
@@ -10,11 +10,13 @@ import argparse
 import json
 import statistics
 import time
+from pathlib import Path
 
 from plan_kg import Planner
 from plan_kg.baselines import LLMaPSettings, Pool, llmap
 from plan_kg.datasets import Dataset
 
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "robothow"
 STAGES = ["parsing", "retrieval", "adaption", "knowledge_translation", "generation", "step_translation"]
 
 
@@ -22,10 +24,11 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--tasks", type=int, default=20)
     parser.add_argument("--llmap-tasks", type=int, default=5)
+    parser.add_argument("--data", type=Path, default=DATA, help="the RobotHow folder, PLAN release layout")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
-    dataset = Dataset("robothow")
+    dataset = Dataset("robothow", args.data)
     examples = dataset.tasks()[: args.tasks]
     planner = Planner(seed=0)
     planner.admissible()

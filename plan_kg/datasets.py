@@ -13,10 +13,10 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from plan_kg import config
 from plan_kg.errors import PlanKGError
 
 SETTINGS = ("original", "initial_configuration", "intermediate_step", "final_goal")
-SHARED_DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
 
 # "Step 3:" at a line start or glued to the previous step ("computer.Step 3:").
 _STEP_MARK = re.compile(r"\s*\bStep \d+:\s*")
@@ -110,7 +110,14 @@ class Dataset:
 
     def __init__(self, name: str, data_dir: str | Path | None = None):
         self.name = name
-        self.data_dir = Path(data_dir) if data_dir else SHARED_DATA / name
+        # The evaluation data is not part of the package: it is the PLAN release's folder, wherever a user keeps it.
+        data_dir = data_dir or config.setting("datasets", name)
+        if not data_dir:
+            raise PlanKGError(
+                f"dataset {name!r} needs its data folder (the PLAN release layout): give --data DIR, "
+                f'or set {name} = "DIR" under [datasets] in {config.config_path()}'
+            )
+        self.data_dir = Path(data_dir).expanduser()
         if not self.data_dir.is_dir():
             raise PlanKGError(f"dataset folder {self.data_dir} does not exist (give --data DIR)")
 

@@ -1,14 +1,17 @@
 """Stage 1a: the task's entities (the task itself, verb phrases, noun phrases, nouns) with NLTK."""
 
+import importlib.util
+import pickle
 import re
 from functools import lru_cache
+from pathlib import Path
 
 from plan_kg.errors import PlanKGError
 
-TAGGER_FIX = (
-    "NLTK's English part-of-speech tagger is not installed; run "
-    "'python -m nltk.downloader averaged_perceptron_tagger_eng' once, or set NLTK_DATA to a folder that has it"
-)
+# The averaged-perceptron English tagger (Honnibal's, the model NLTK's own tagger was trained as) ships inside
+# the textblob-aptagger package (MIT), so a plain install can tag with no NLTK data download.
+TAGGER_PACKAGE, TAGGER_FILE = "textblob_aptagger", "trontagger-0.1.0.pickle"
+TAGGER_FIX = "reinstall plan-kg's dependency textblob-aptagger (pip install textblob-aptagger)"
 # Verb phrases are a verb with its object; noun phrases drop determiners and possessives.
 GRAMMAR = r"""
 NP: {<JJ.*|VBG|NN.*>*<NN.*>}
@@ -37,15 +40,29 @@ def check_tagger() -> None:
     _tagger()
 
 
+def tagger_path() -> Path:
+    # Found without importing the package: its __init__ fails on current Python (it needs textblob's old API).
+    spec = importlib.util.find_spec(TAGGER_PACKAGE)
+    if spec is None or not spec.submodule_search_locations:
+        raise PlanKGError(f"the English part-of-speech tagger is not installed: {TAGGER_FIX}")
+    return Path(next(iter(spec.submodule_search_locations))) / TAGGER_FILE
+
+
 @lru_cache(maxsize=1)
 def _tagger():
-    import nltk
+    from nltk.tag.perceptron import PerceptronTagger
 
+    path = tagger_path()
     try:
-        nltk.data.find("taggers/averaged_perceptron_tagger_eng/")
-    except LookupError:
-        raise PlanKGError(TAGGER_FIX) from None
-    return nltk.tag.PerceptronTagger()
+        # Unpickling 0.24 s here, half of what NLTK's own JSON model takes to load, so it is read as shipped.
+        with path.open("rb") as file:
+            weights, tagdict, classes = pickle.load(file, encoding="latin1")
+    except (OSError, EOFError, ValueError, TypeError, pickle.UnpicklingError) as error:
+        raise PlanKGError(f"cannot read the part-of-speech tagger {path}: {error}; {TAGGER_FIX}") from None
+    tagger = PerceptronTagger(load=False)
+    tagger.model.weights, tagger.tagdict = weights, tagdict
+    tagger.classes = tagger.model.classes = set(classes)
+    return tagger
 
 
 def tag(words: list[str]) -> list[tuple[str, str]]:

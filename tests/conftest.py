@@ -15,7 +15,6 @@ SHARED = Path(os.environ.get("PLAN_KG_SHARED_DATA", ROOT.parent / "shared" / "da
 
 # Tests see the built-in plugins alone unless a test installs one on purpose; files go to a scratch home.
 os.environ["PLAN_KG_PLUGINS"] = ""
-os.environ.setdefault("NLTK_DATA", str(SHARED / "nltk_data"))
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 # Converted models and embedding caches are shared by the whole session (and by CI runs, where set).
 if "PLAN_KG_CACHE" not in os.environ:

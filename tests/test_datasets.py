@@ -1,9 +1,10 @@
-"""Datasets on the real rows of ../shared/data, a --data folder of the same layout, counterfactual tasks."""
+"""Datasets on real rows (the fixtures cut from the release, and the whole shared sets where present), a --data
+folder of the same layout, counterfactual tasks."""
 
 import json
 
 import pytest
-from conftest import SHARED
+from conftest import DATA
 
 from plan_kg import plugins
 from plan_kg.counterfactual import ROOMS, construct
@@ -11,31 +12,45 @@ from plan_kg.datasets import Dataset, Example, clean_title, parse_program
 from plan_kg.errors import PlanKGError
 
 
-def robothow():
-    return plugins.get("datasets", "robothow")(data_dir=SHARED / "robothow")
+def robothow(root=DATA):
+    return plugins.get("datasets", "robothow")(data_dir=root / "robothow")
 
 
-def wikihow():
-    return plugins.get("datasets", "wikihow")(data_dir=SHARED / "wikihow")
+def wikihow(root=DATA):
+    return plugins.get("datasets", "wikihow")(data_dir=root / "wikihow")
 
 
 def test_robothow_real_rows():
     data = robothow()
     tasks = data.tasks()
-    assert len(tasks) == 101
     assert tasks[1] == Example("1", "Pick up phone", ["Walk to phone", "Grab phone"])
     assert tasks[0].steps[:2] == ["Walk to home office", "Walk to computer"]
-    assert len(data.programs()) == 2205
-    assert "walk to living_room" in data.admissible_steps()
+    assert len(data.programs()) == 125
+    assert "walk to home_office" in data.admissible_steps()
+
+
+@pytest.mark.shared_data
+def test_robothow_whole_release(shared):
+    data = robothow(shared)
+    assert len(data.tasks()) == 101 and data.tasks()[1] == robothow().tasks()[1]
+    assert len(data.programs()) == 2205 and len(data.admissible_steps()) == 47_523
+    assert len(data.tasks("final_goal")) == 52
 
 
 def test_wikihow_cleans_the_source_quirks():
-    data = wikihow()
-    tasks = data.tasks()
-    assert len(tasks) == 1004
+    tasks = wikihow().tasks()
     # "Task: How to Be an Organized Artist1" and steps ending in ".,".
     assert tasks[0].task == "How to Be an Organized Artist"
     assert tasks[0].steps[0] == "Keep related supplies in the same area"
+    assert not any(step.endswith((",", ".")) or not step for task in tasks for step in task.steps)
+    assert not any(task.task[-1].isdigit() for task in tasks)
+
+
+@pytest.mark.shared_data
+def test_wikihow_whole_release(shared):
+    data = wikihow(shared)
+    tasks = data.tasks()
+    assert len(tasks) == 1004
     assert not any(step.endswith((",", ".")) or not step for task in tasks for step in task.steps)
     assert not any(task.task[-1].isdigit() for task in tasks)
     assert tasks[[t.task for t in tasks].index('How to Teach a Cat to "High Five"')].steps
@@ -58,7 +73,6 @@ def test_broken_step_joins_are_split():
 def test_shipped_variants_name_their_source_tasks():
     data = robothow()
     final = data.tasks("final_goal")
-    assert len(final) == 52
     assert final[1].task == "Wash hands and Watch movie"
     assert final[1].sources == ("Wash hands", "Watch movie")
     intermediate = data.tasks("intermediate_step")[2]

@@ -4,7 +4,7 @@ import csv
 import json
 
 import pytest
-from conftest import SHARED
+from conftest import DATA
 from test_datasets import write_layout
 
 from plan_kg import plugins
@@ -99,9 +99,9 @@ def test_constructed_counterfactual_tasks(cli, data, tmp_path):
     assert code == 1 and err.startswith("Error: ") and "another --out" in err
 
 
-def test_shared_robothow_rows_with_every_metric(cli, tmp_path):
+def test_robothow_rows_with_every_metric(cli, tmp_path):
     out = tmp_path / "out"
-    code, stdout, err = cli("evaluate", "--dataset", "robothow", "--data", SHARED / "robothow", "--setting",
+    code, stdout, err = cli("evaluate", "--dataset", "robothow", "--data", DATA / "robothow", "--setting",
                             "initial_configuration", "--planner", "nearest-task", "--limit", "3", "--out", out,
                             "--json")
     assert code == 0, err

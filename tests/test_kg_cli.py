@@ -7,13 +7,13 @@ import threading
 from pathlib import Path
 
 import pytest
+from conftest import DATA
 
 from plan_kg.kg.conceptnet import HOUSEHOLD_RELATIONS, LINGUISTIC_RELATIONS, ConceptNetReader
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-CN100K = SHARED / "conceptnet" / "cn100k.tsv"
-SAMPLE = SHARED / "conceptnet" / "assertions-sample.csv"
-BAD = SHARED / "bad-inputs"
+SAMPLE = DATA / "conceptnet" / "assertions-sample.csv"
+HOUSEHOLD = DATA / "conceptnet" / "cn100k-household.tsv"
+BAD = DATA / "bad-inputs"
 
 
 def _json(cli, *args):
@@ -22,16 +22,18 @@ def _json(cli, *args):
     return json.loads(out)
 
 
-def test_import_cn100k_twice_gives_the_same_counts(cli, tmp_path):
+@pytest.mark.shared_data
+def test_import_cn100k_twice_gives_the_same_counts(cli, tmp_path, shared):
+    cn100k = shared / "conceptnet" / "cn100k.tsv"
     db = tmp_path / "cn.sqlite"
-    first = _json(cli, "import", "conceptnet", CN100K, "--db", db)
+    first = _json(cli, "import", "conceptnet", cn100k, "--db", db)
     assert first["rows_read"] == 102400
     # 161 SymbolOf rows are linguistic; 3 rows repeat an earlier triple.
     assert first["skipped"] == {"language": 0, "relation": 161, "malformed": 0, "duplicate": 3}
     assert first["edges_imported"] == 102400 - 161 - 3
     assert first["store"] == f"sqlite:{db}" and first["edges_per_second"] > 0
     stats = _json(cli, "kg", "stats", "--db", db)
-    second = _json(cli, "import", "conceptnet", CN100K, "--db", db)
+    second = _json(cli, "import", "conceptnet", cn100k, "--db", db)
     assert second["edges_imported"] == 0 and second["skipped"]["duplicate"] == first["edges_imported"] + 3
     assert _json(cli, "kg", "stats", "--db", db) == stats
     assert stats["edges"] == first["edges_imported"] and stats["relations"]["AtLocation"] == 14859
@@ -88,8 +90,8 @@ def test_unusable_input_is_one_error_line_and_changes_nothing(cli, tmp_path, nam
     (tmp_path / "all-bad.tsv").write_text("AtLocation\t\tshelf\n\nAtLocation\tcup\t \nUsedFor\tcup\tdrink\tlots\n")
     source = BAD / name if (BAD / name).exists() else tmp_path / name
     db = tmp_path / "cn.sqlite"
-    cli("import", "conceptnet", SHARED / "bad-inputs" / "hostile-texts.tsv", "--db", db)
-    cli("import", "conceptnet", CN100K.parent / "assertions-sample.csv", "--db", db)
+    cli("import", "conceptnet", BAD / "hostile-texts.tsv", "--db", db)
+    cli("import", "conceptnet", SAMPLE, "--db", db)
     before = _store_state(cli, db)
     code, out, err = cli("import", "conceptnet", source, "--db", db)
     assert code == 1 and out == ""
@@ -111,7 +113,7 @@ def test_ctrl_c_midway_leaves_the_store_as_it_was(cli, tmp_path, monkeypatch):
             raise KeyboardInterrupt
 
     monkeypatch.setattr(kg._NoBar, "update", interrupt)
-    code, out, err = cli("import", "conceptnet", CN100K, "--db", db, "--batch-size", "1000")
+    code, out, err = cli("import", "conceptnet", HOUSEHOLD, "--db", db, "--batch-size", "100")
     assert (code, out, err) == (1, "", "Error: interrupted: nothing was imported, the store is as it was\n")
     assert _store_state(cli, db) == before
 
@@ -145,12 +147,12 @@ def test_subgraph_of_awkward_tasks_never_tracebacks(cli):
 
 
 class _RangeHandler(http.server.SimpleHTTPRequestHandler):
-    """Serves the shared ConceptNet folder, with the byte ranges that a resumed download asks for."""
+    """Serves the ConceptNet fixtures folder, with the byte ranges that a resumed download asks for."""
 
     ranges: list = []
 
     def __init__(self, *args, **kwargs):
-        super().__init__(*args, directory=str(SHARED / "conceptnet"), **kwargs)
+        super().__init__(*args, directory=str(SAMPLE.parent), **kwargs)
 
     def log_message(self, *args):
         pass
@@ -160,7 +162,7 @@ class _RangeHandler(http.server.SimpleHTTPRequestHandler):
         self.ranges.append(header)
         if not header:
             return super().do_GET()
-        data = (SHARED / "conceptnet" / Path(self.path).name).read_bytes()
+        data = (SAMPLE.parent / Path(self.path).name).read_bytes()
         start = int(header.removeprefix("bytes=").rstrip("-"))
         self.send_response(206)
         self.send_header("Content-Length", str(len(data) - start))

@@ -2,15 +2,14 @@
 Gemma 3 270M, through the Python API and ``plan-kg plan``."""
 
 import json
-import os
 
 import pytest
-from conftest import SHARED, run_plan_kg
+from conftest import DATA, run_plan_kg
 
 from plan_kg import Planner
 from plan_kg.domains import load_domain
 
-BAD_TASKS = json.loads((SHARED / "bad-inputs" / "tasks.json").read_text(encoding="utf-8"))
+BAD_TASKS = json.loads((DATA / "bad-inputs" / "tasks.json").read_text(encoding="utf-8"))
 ROBOTHOW = set(load_domain("robothow").steps)
 
 
@@ -123,11 +122,12 @@ def test_bad_hyperparameters(cli):
 
 
 def test_missing_tagger_is_one_line_naming_the_fix(tmp_path):
-    result = run_plan_kg("plan", "Watch TV", env={"NLTK_DATA": str(tmp_path), "HOME": str(tmp_path)})
+    # A textblob_aptagger package without its model file, ahead of the real one on the path.
+    (tmp_path / "textblob_aptagger").mkdir()
+    (tmp_path / "textblob_aptagger" / "__init__.py").write_text("")
+    result = run_plan_kg("plan", "Watch TV", env={"PYTHONPATH": str(tmp_path)})
     assert result.returncode == 1
-    assert result.stderr.strip().splitlines()[-1] == (
-        "Error: NLTK's English part-of-speech tagger is not installed; run 'python -m nltk.downloader "
-        "averaged_perceptron_tagger_eng' once, or set NLTK_DATA to a folder that has it"
-    )
+    line = result.stderr.strip().splitlines()[-1]
+    assert line.startswith("Error: cannot read the part-of-speech tagger ")
+    assert line.endswith("reinstall plan-kg's dependency textblob-aptagger (pip install textblob-aptagger)")
     assert "Traceback" not in result.stderr
-    assert os.environ["NLTK_DATA"] != str(tmp_path)

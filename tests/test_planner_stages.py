@@ -5,7 +5,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from conftest import SHARED
+from conftest import DATA
 
 from plan_kg import parsing, plugins
 from plan_kg.domains import load_domain, read_steps
@@ -18,7 +18,7 @@ from plan_kg.steps import build_prompt, repeated_block, write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import AdmissibleSteps, load_translator
 
-BAD_TASKS = json.loads((SHARED / "bad-inputs" / "tasks.json").read_text(encoding="utf-8"))
+BAD_TASKS = json.loads((DATA / "bad-inputs" / "tasks.json").read_text(encoding="utf-8"))
 
 
 @pytest.fixture(scope="module")
@@ -264,8 +264,8 @@ def test_robothow_domain_ships_all_actions():
 def test_wikihow_needs_its_steps_file():
     with pytest.raises(PlanKGError, match="--steps-file"):
         load_domain("wikihow")
-    domain = load_domain("wikihow", SHARED / "wikihow" / "steps.json")
-    assert len(domain.steps) > 13_000 and domain.exemplar.startswith("Task: How to")
+    domain = load_domain("wikihow", DATA / "wikihow" / "steps.json")
+    assert len(domain.steps) == 61 and domain.exemplar.startswith("Task: How to")
 
 
 def test_domain_from_a_path_and_bad_files(tmp_path):
@@ -282,7 +282,7 @@ def test_domain_from_a_path_and_bad_files(tmp_path):
     with pytest.raises(PlanKGError, match="JSON list of strings"):
         read_steps(wrong)
     with pytest.raises(PlanKGError, match="not UTF-8"):
-        read_steps(SHARED / "bad-inputs" / "latin1.csv")
+        read_steps(DATA / "bad-inputs" / "latin1.csv")
     with pytest.raises(PlanKGError, match="not found"):
         load_domain(str(tmp_path / "missing.json"))
     with pytest.raises(PlanKGError, match=r"unknown domain 'nowhere'; choose from: open, robothow, wikihow"):

@@ -14,7 +14,7 @@ import threading
 from pathlib import Path
 
 import pytest
-from conftest import free_port
+from conftest import DATA, free_port
 
 from plan_kg.errors import PlanKGError
 from plan_kg.kg import open_store
@@ -23,7 +23,6 @@ from plan_kg.kg.concepts import normalize
 from plan_kg.kg.edges import Edge
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared" / "data"
 PASSWORD = "plan-kg-test-secret"
 
 
@@ -185,12 +184,12 @@ def test_interrupted_import_leaves_the_store_as_it_was(store):
 
 def test_hostile_texts_round_trip_and_change_nothing_else(store):
     store.import_edges(GRAPH)
-    reader = ConceptNetReader(SHARED / "bad-inputs" / "hostile-texts.tsv")
+    reader = ConceptNetReader(DATA / "bad-inputs" / "hostile-texts.tsv")
     counts = store.import_edges(reader)
     assert counts.imported == 8 and reader.counts.malformed == 0
     stats = store.stats()
     assert stats["edges"] == len(GRAPH) + 8
-    lines = (SHARED / "bad-inputs" / "hostile-texts.tsv").read_text(encoding="utf-8").splitlines()
+    lines = (DATA / "bad-inputs" / "hostile-texts.tsv").read_text(encoding="utf-8").splitlines()
     assert max(len(line.split("\t")[1]) for line in lines) == 10000
     for line in lines:
         relation, head, tail = line.split("\t")
@@ -213,11 +212,9 @@ def test_hostile_texts_round_trip_and_change_nothing_else(store):
 
 
 def test_both_stores_return_the_same_edges_on_real_data(bolt, tmp_path):
-    rows = []
-    for row in ConceptNetReader(SHARED / "conceptnet" / "cn100k.tsv"):
-        if row[0].startswith(("tv", "television", "kitchen", "cup", "remote")) or row[2] in ("television", "kitchen"):
-            rows.append(row)
-    assert 300 < len(rows) < 3000  # small enough for a quick Bolt import
+    # The ConceptNet-100K triples about tv, kitchen, cup and remote: every relation, small enough for Bolt.
+    rows = list(ConceptNetReader(DATA / "conceptnet" / "cn100k-household.tsv"))
+    assert len(rows) == 477
     embedded = open_store("sqlite", db=tmp_path / "graph.sqlite")
     remote = open_store("neo4j", **bolt)
     remote.clear()
@@ -301,11 +298,11 @@ def test_bolt_import_through_the_cli(cli, bolt, monkeypatch):
         monkeypatch.setenv(env, bolt[key] or "")
     monkeypatch.setenv("NEO4J_DATABASE", bolt["database"] or "")
     open_store("neo4j").clear()
-    source = SHARED / "bad-inputs" / "malformed-rows.csv"
+    source = DATA / "bad-inputs" / "malformed-rows.csv"
     code, out, err = cli("import", "conceptnet", source, "--store", "neo4j", "--json")
     assert code == 0, err
     assert '"edges_imported": 2' in out and f'"store": "neo4j:{bolt["uri"]}"' in out
-    code, out, err = cli("import", "conceptnet", SHARED / "bad-inputs" / "truncated.csv.gz", "--store", "neo4j")
+    code, out, err = cli("import", "conceptnet", DATA / "bad-inputs" / "truncated.csv.gz", "--store", "neo4j")
     assert code == 1 and err.startswith("Error: ") and err.count("\n") == 1
     code, out, _ = cli("kg", "stats", "--store", "neo4j", "--json")
     assert code == 0 and '"edges": 2' in out

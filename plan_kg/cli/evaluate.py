@@ -14,7 +14,8 @@ PLANNERS_HELP = "plan, llmap, vanilla, chain, nearest-task, second-human; repeat
 def evaluate(
     dataset: str = typer.Option(..., help="robothow, wikihow, or a dataset plugin's name."),
     out: Annotated[Path, typer.Option(help="Folder for plans.jsonl, metrics.csv, summary.md; a rerun resumes.")] = ...,
-    data: Annotated[Path | None, typer.Option("--data", help="A folder of the release layout.")] = None,
+    data: Annotated[Path | None, typer.Option(
+        "--data", help="The dataset folder, PLAN release layout (default: [datasets] NAME in config.toml).")] = None,
     setting: str = typer.Option("original", help="original, initial_configuration, intermediate_step, final_goal."),
     planner: Annotated[list[str] | None, typer.Option("--planner", help=PLANNERS_HELP)] = None,
     ablation: Annotated[

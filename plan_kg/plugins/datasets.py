@@ -1,4 +1,6 @@
-"""The built-in datasets: RobotHow and WikiHow in the layout of ../shared/data (or any ``--data DIR``)."""
+"""The built-in datasets: RobotHow and WikiHow in the PLAN release layout.
+
+Their folder is ``--data DIR`` or ``[datasets]`` in config.toml."""
 
 from plan_kg.datasets import Dataset
 from plan_kg.hookspecs import hookimpl
