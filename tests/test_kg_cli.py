@@ -44,6 +44,8 @@ def test_import_the_official_dump_format(cli, tmp_path):
     result = _json(cli, "import", "conceptnet", SAMPLE, "--db", tmp_path / "cn.sqlite")
     assert result["rows_read"] == 764
     assert result["skipped"]["language"] == 586 and result["skipped"]["malformed"] == 0
+    # Every row read counts for rows/s, only the rows that reached the store for edges/s.
+    assert result["rows_per_second"] > 3 * result["edges_per_second"] > 0
     reader = ConceptNetReader(SAMPLE)
     rows = list(reader)
     assert ("hard_questions", "AtLocation", "test", 1.0) in rows

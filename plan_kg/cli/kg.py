@@ -120,7 +120,8 @@ def import_conceptnet(
     skipped = ", ".join(f"{count:,} {why}" for why, count in summary["skipped"].items())
     console.print(
         f"Imported {summary['edges_imported']:,} edges from {summary['rows_read']:,} rows in {summary['seconds']} s "
-        f"({summary['edges_per_second']:,} edges/s) into {summary['store']}; skipped: {skipped}"
+        f"({summary['rows_per_second']:,} rows/s, {summary['edges_per_second']:,} edges/s) into {summary['store']}; "
+        f"skipped: {skipped}"
     )
     if summary["malformed_lines"]:
         console.print(f"First malformed lines: {', '.join(map(str, summary['malformed_lines']))}")

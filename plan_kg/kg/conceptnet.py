@@ -293,6 +293,9 @@ def import_file(store, path, lang="en", relations=None, batch_size=10000, progre
         },
         "malformed_lines": read.malformed_lines,
         "seconds": round(seconds, 3),
+        # Rows read per second is the import's speed on the full dump, where most rows are rightly skipped;
+        # edges per second counts the rows that reached the store (repeats included).
+        "rows_per_second": round(read.rows_read / seconds) if seconds > 0 else 0,
         "edges_per_second": round(counts.received / seconds) if seconds > 0 else 0,
     }
 
