@@ -91,7 +91,8 @@ def rows(count: int, seed: int):
                 relation, start, end = rng.choice(recent)
             else:
                 relation = english_relation()
-                start, end = word(int(ENGLISH_CONCEPTS * rng.random() ** 3)), word(int(ENGLISH_CONCEPTS * rng.random() ** 2))
+                start = word(int(ENGLISH_CONCEPTS * rng.random() ** 3))
+                end = word(int(ENGLISH_CONCEPTS * rng.random() ** 2))
                 if len(recent) < 1000:
                     recent.append((relation, start, end))
                 else:

@@ -6,6 +6,8 @@ child process on 127.0.0.1 and killed by its PID at the end. ``PLAN_KG_TEST_NEO4
 they clear that database.
 """
 
+import ast
+import logging
 import os
 import signal
 import subprocess
@@ -306,3 +308,124 @@ def test_bolt_import_through_the_cli(cli, bolt, monkeypatch):
     assert code == 1 and err.startswith("Error: ") and err.count("\n") == 1
     code, out, _ = cli("kg", "stats", "--store", "neo4j", "--json")
     assert code == 0 and '"edges": 2' in out
+
+
+class BoltLog(logging.Handler):
+    """The messages the neo4j driver sends and receives, from its own debug log: ``[#port]  C: BEGIN {...}``."""
+
+    def __init__(self):
+        super().__init__(logging.DEBUG)
+        self.lines: list[str] = []
+
+    def emit(self, record):
+        self.lines.append(record.getMessage())
+
+    def transactions(self) -> list[tuple[str, str]]:
+        """``(mode, first query line)`` for each query sent, mode "r" or "w" from its transaction's BEGIN;
+        a query outside BEGIN .. COMMIT/ROLLBACK (an auto-commit one) fails the test."""
+        open_mode: dict[str, str] = {}
+        sent = []
+        for line in self.lines:
+            connection, _, message = line.partition("  C: ")
+            if not message:
+                continue
+            if message.startswith("BEGIN"):
+                open_mode[connection] = "r" if "'mode': 'r'" in message else "w"
+            elif message.startswith(("COMMIT", "ROLLBACK")):
+                open_mode.pop(connection)
+            elif message.startswith("RUN"):
+                assert connection in open_mode, f"an auto-commit query: {message[:120]}"
+                # RUN 'query' {parameters} {extra}: the query is the first repr.
+                fields = message[len("RUN "):]
+                query = ast.literal_eval(fields[: fields.index(fields[0] + " {", 1) + 1])
+                sent.append((open_mode[connection], next(q for q in query.splitlines() if not q.startswith("//"))))
+        return sent
+
+
+@pytest.fixture
+def bolt_log():
+    log, driver = BoltLog(), logging.getLogger("neo4j")
+    level = driver.level
+    driver.setLevel(logging.DEBUG)
+    driver.addHandler(log)
+    yield log
+    driver.removeHandler(log)
+    driver.setLevel(level)
+
+
+@pytest.mark.parametrize("scheme", ["bolt", "neo4j"])
+def test_bolt_reads_are_read_transactions_and_writes_write_transactions(bolt, bolt_log, scheme):
+    # neo4j:// asks the server for its routing table first (ArcadeDB names itself for every role).
+    graph = open_store("neo4j", **{**bolt, "uri": bolt["uri"].replace("bolt://", f"{scheme}://", 1)})
+    try:
+        graph.clear()
+        graph.import_edges(GRAPH, batch_size=4)
+        writes = bolt_log.transactions()
+        routed = any("C: ROUTE" in line for line in bolt_log.lines)
+        bolt_log.lines.clear()
+        graph.subgraph(["watch tv"], hops=2)
+        graph.find_concepts(["the cups"])
+        graph.stats()
+        reads = bolt_log.transactions()
+    finally:
+        graph.close()
+    assert routed == (scheme == "neo4j")
+    # Every write, the import's bookkeeping included, is a write transaction; the one check whether the graph
+    # has edges is a read.
+    assert {query for mode, query in writes if mode == "w"} == {
+        "CREATE CONSTRAINT plan_kg_concept_key IF NOT EXISTS FOR (c:Concept) REQUIRE c.key IS UNIQUE",
+        "CREATE INDEX plan_kg_edge_relation IF NOT EXISTS FOR ()-[r:EDGE]-() ON (r.relation)",
+        "MATCH (c:Concept)",  # clear
+        "MERGE (s:PlanKgState {name: 'graph'})",  # the import's state, made if absent
+        "MATCH (s:PlanKgState {name: 'graph'})",  # begin and publish
+        "UNWIND $concepts AS concept",
+        "UNWIND $edges AS edge",
+    }
+    assert [query for mode, query in writes if mode == "r"] == ["MATCH ()-[r:EDGE]->()"]
+    assert sum(query.startswith("UNWIND $edges") for _, query in writes) == 3  # 11 edges, 4 a batch
+    # Reads go to readers: every query of subgraph, find_concepts and stats ran in a read transaction.
+    assert len(reads) >= 6 and {mode for mode, _ in reads} == {"r"}
+    assert {query for _, query in reads} >= {"MATCH (h:Concept)-[r:EDGE]->(t:Concept)", "UNWIND $keys AS key"}
+
+
+def test_bolt_transient_errors_are_retried(bolt, bolt_log, monkeypatch):
+    """A transaction the server calls transient (here raised in the client as the server's error would arrive,
+    in the middle of a transaction on the real server) is rolled back and run again by the driver."""
+    import neo4j
+    from neo4j.exceptions import Neo4jError
+
+    graph = open_store("neo4j", **bolt)
+    graph.clear()
+    real_run, failed = neo4j.ManagedTransaction.run, []
+
+    def flaky(tx, query, parameters=None, **kwargs):
+        # Once each for the edges of an import's batch (its concepts already written in that transaction)
+        # and a subgraph hop.
+        kind = next((k for k in ("UNWIND $edges", "MATCH (h:Concept)-[r:EDGE]") if k in query), None)
+        if kind and kind not in failed:
+            failed.append(kind)
+            raise Neo4jError._hydrate_neo4j(code="Neo.TransientError.Transaction.DeadlockDetected",
+                                            message="deadlock (injected)")
+        return real_run(tx, query, parameters, **kwargs)
+
+    monkeypatch.setattr(neo4j.ManagedTransaction, "run", flaky)
+    try:
+        assert graph.import_edges(GRAPH, batch_size=4).imported == len(GRAPH)
+        assert _triples(graph.subgraph(["watch tv"], top_k=1)) == [
+            ("watch tv", "HasPrerequisite", "turn on tv", 2.0, 1, "watch tv")
+        ]
+        monkeypatch.undo()
+        assert len(failed) == 2 and sum(line.endswith("C: ROLLBACK") for line in bolt_log.lines) == 2
+        # The rolled-back batch left nothing twice: the graph is exactly GRAPH.
+        assert graph.stats() == {"nodes": 9, "edges": 11,
+                                 "relations": {"AtLocation": 6, "Causes": 1, "HasPrerequisite": 2, "UsedFor": 2}}
+    finally:
+        graph.close()
+
+
+@pytest.mark.parametrize("uri", ["http://127.0.0.1:7474", "localhost:7687", "neo4j+x://example.com"])
+def test_bolt_uri_of_another_scheme_is_one_error_line(cli, monkeypatch, uri):
+    monkeypatch.setenv("NEO4J_URI", uri)
+    code, out, err = cli("kg", "stats", "--store", "neo4j")
+    assert code == 1 and out == ""
+    assert err.startswith(f"Error: bad Neo4j URI {uri!r}: it must start with one of bolt://") and err.count("\n") == 1

@@ -13,9 +13,17 @@ above it (no ``gen``: older than generations, visible). A failed or interrupted 
 or the next import does (``pending`` above ``published`` says so). One import at a time per database: a second
 one running at once would take the first one's part for leftovers.
 
+Every query runs in a managed transaction: reads (``subgraph``, ``find_concepts``, ``stats``) through
+``session.execute_read``, so that on a cluster or Aura the driver sends them to a reader, and writes through
+``session.execute_write``, on the leader. Both retry a transaction the server calls transient (a deadlock, a
+leader switch, a lost connection) for up to 30 s. Sessions share the driver's bookmark manager, so a read
+sees the writes this store made before it, whichever cluster member serves it. See docs/neo4j.md.
+
 Connection settings, first found wins: the options given, then ``NEO4J_URI``, ``NEO4J_USERNAME``,
 ``NEO4J_PASSWORD``, ``NEO4J_DATABASE``, then the config file's ``[neo4j]`` section, then
-``neo4j://localhost:7687`` as ``neo4j`` with the server's default database.
+``neo4j://localhost:7687`` as ``neo4j`` with the server's default database. ``neo4j://`` routes (a cluster,
+Aura), ``bolt://`` talks to the one server named; ``+s`` adds TLS with verified certificates, ``+ssc`` TLS
+with a self-signed one.
 """
 
 import contextlib
@@ -31,6 +39,7 @@ from plan_kg.kg import concepts
 from plan_kg.kg.store import ImportCounts, check_subgraph_args, expand, normalized_rows
 
 CLEAR_BATCH = 10000
+SCHEMES = ("bolt", "bolt+s", "bolt+ssc", "neo4j", "neo4j+s", "neo4j+ssc")
 # The driver logs its own retries as warnings; our errors say what failed in one line, so keep its quiet.
 logging.getLogger("neo4j").addHandler(logging.NullHandler())
 logging.getLogger("neo4j").propagate = False
@@ -60,6 +69,12 @@ def _write_batch(tx, batch: list, gen: int, merged: dict[str, str], seen: set | 
     return created.counters.relationships_created
 
 
+def _records(tx, text: str, parameters: dict) -> list[dict]:
+    """A transaction function: one query's records. Lists, not a live result: a result cannot outlive its
+    transaction, and a retried transaction must start its result afresh."""
+    return [record.data() for record in tx.run(text, parameters)]
+
+
 def _option(key: str, given, env: str, default=None):
     return config.setting("neo4j", key, given if given is not None else os.environ.get(env), default)
 
@@ -76,6 +91,10 @@ class Neo4jStore:
         password = _option("password", password, "NEO4J_PASSWORD")
         self.database = _option("database", database, "NEO4J_DATABASE")
         auth = (self.user, password) if password is not None else None
+        scheme = str(self.uri).partition("://")[0]
+        if scheme not in SCHEMES:
+            raise PlanKGError(f"bad Neo4j URI {self.uri!r}: it must start with one of "
+                              f"{', '.join(name + '://' for name in SCHEMES)}")
         try:
             self._driver = neo4j.GraphDatabase.driver(self.uri, auth=auth)
         except (ValueError, self._errors.ConfigurationError) as error:
@@ -83,7 +102,7 @@ class Neo4jStore:
         try:
             self._driver.verify_connectivity()
             for name in ("schema_concept_key", "schema_edge_relation"):
-                self._run(name)
+                self._write(name)
         except BaseException as error:
             self._driver.close()
             raise self._failure(error) from None
@@ -105,12 +124,25 @@ class Neo4jStore:
         return error
 
     def _session(self):
-        return self._driver.session(database=self.database)
+        # The driver's own bookmark manager, shared by every session of this store: read-your-writes across
+        # sessions on a cluster, where a reader may lag the leader.
+        return self._driver.session(database=self.database,
+                                    bookmark_manager=self._driver.execute_query_bookmark_manager)
 
-    def _run(self, name: str, **parameters) -> list[dict]:
+    def _read(self, name: str, **parameters) -> list[dict]:
+        return self._transaction("execute_read", name, parameters)
+
+    def _write(self, name: str, **parameters) -> list[dict]:
+        return self._transaction("execute_write", name, parameters)
+
+    def _transaction(self, mode: str, name: str, parameters: dict, session=None) -> list[dict]:
+        """``name``'s records from one managed transaction (``mode``: execute_read or execute_write), in
+        ``session`` or a new one."""
         try:
-            with self._session() as session:
-                return [record.data() for record in session.run(query(name), parameters)]
+            if session is not None:
+                return getattr(session, mode)(_records, query(name), parameters)
+            with self._session() as own:
+                return getattr(own, mode)(_records, query(name), parameters)
         except self._errors.DriverError as error:  # Neo4jError included
             raise self._failure(error) from None
 
@@ -124,15 +156,15 @@ class Neo4jStore:
                 # Committed a batch at a time, so no transaction grows with the file (the full dump needs no
                 # big transaction memory), yet all or nothing: the import's elements carry the next generation,
                 # which every read ignores until the one small write of publish_import.
-                state = session.run(query("graph_state")).single()
+                [state] = self._transaction("execute_write", "graph_state", {}, session)  # MERGE: a write
                 published = state["published"]
                 if state["pending"] > published:  # a failed import left part of itself behind
                     self._discard(session)
                 gen = published + 1
                 # Into a graph without edges, edges are created rather than merged and this import's repeats
                 # are dropped here, from the set of its edges (about 100 bytes an edge).
-                seen = None if session.run(query("any_edge")).single()["found"] else set()
-                session.run(query("begin_import"), gen=gen).consume()
+                seen = None if self._transaction("execute_read", "any_edge", {}, session)[0]["found"] else set()
+                self._transaction("execute_write", "begin_import", {"gen": gen}, session)
                 merged: dict[str, str] = {}  # concepts an earlier batch of this import wrote: not sent again
                 try:
                     while batch := list(islice(rows, batch_size)):
@@ -147,10 +179,10 @@ class Neo4jStore:
                                 seen.add((head, relation, tail))
                         if progress is not None:
                             progress(received)
-                    session.run(query("publish_import"), gen=gen).consume()
+                    self._transaction("execute_write", "publish_import", {"gen": gen}, session)
                 except BaseException:
                     # Invisible already; deleted now if the server is still there, else by the next import.
-                    with contextlib.suppress(self._errors.DriverError), self._session() as cleanup:
+                    with contextlib.suppress(self._errors.DriverError, PlanKGError), self._session() as cleanup:
                         self._discard(cleanup)
                     raise
         except self._errors.DriverError as error:
@@ -160,11 +192,13 @@ class Neo4jStore:
     def _discard(self, session) -> None:
         """Delete what unpublished imports wrote, a batch per transaction. ``published`` is read afresh: an
         interrupt can land after publish_import went through, and then there is nothing to delete."""
-        published = session.run(query("graph_state")).single()["published"]
+        [state] = self._transaction("execute_write", "graph_state", {}, session)
+        published = state["published"]
         for name in ("discard_staged_edges", "discard_staged_concepts"):
-            while session.run(query(name), published=published, limit=CLEAR_BATCH).single()["deleted"]:
+            parameters = {"published": published, "limit": CLEAR_BATCH}
+            while self._transaction("execute_write", name, parameters, session)[0]["deleted"]:
                 pass
-        session.run(query("begin_import"), gen=published).consume()
+        self._transaction("execute_write", "begin_import", {"gen": published}, session)
 
     def subgraph(self, seeds, relations=None, hops=1, top_k=10, min_weight=0.0):
         seeds = check_subgraph_args(seeds, hops, top_k)
@@ -172,7 +206,7 @@ class Neo4jStore:
         published = self._published() if seeds else 0
 
         def one_hop(frontier):
-            records = self._run(
+            records = self._read(
                 "subgraph_hop",
                 published=published,
                 frontier=[concept_key(text) for text in frontier],
@@ -187,26 +221,26 @@ class Neo4jStore:
     def _published(self) -> int:
         # Read once per call and passed as a parameter: matched inside each query, the state node costs
         # ArcadeDB its index on the frontier (a hop took 25 ms instead of 4).
-        return self._run("published")[0]["published"]
+        return self._read("published")[0]["published"]
 
     def _existing(self, texts: list[str]) -> set[str]:
         keys = [concept_key(text) for text in texts]
-        return {record["text"] for record in self._run("find_concepts", keys=keys, published=self._published())}
+        return {record["text"] for record in self._read("find_concepts", keys=keys, published=self._published())}
 
     def find_concepts(self, texts):
         return concepts.resolve(texts, self._existing)
 
     def stats(self) -> dict:
         published = self._published()
-        relations = {r["relation"]: r["edges"] for r in self._run("count_relations", published=published)}
+        relations = {r["relation"]: r["edges"] for r in self._read("count_relations", published=published)}
         return {
-            "nodes": self._run("count_concepts", published=published)[0]["nodes"],
+            "nodes": self._read("count_concepts", published=published)[0]["nodes"],
             "edges": sum(relations.values()),
             "relations": dict(sorted(relations.items())),
         }
 
     def clear(self) -> None:
-        while self._run("clear_batch", limit=CLEAR_BATCH)[0]["deleted"]:
+        while self._write("clear_batch", limit=CLEAR_BATCH)[0]["deleted"]:
             pass
 
     def close(self) -> None:
