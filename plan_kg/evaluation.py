@@ -20,13 +20,13 @@ from plan_kg.datasets import SETTINGS, Dataset, Example
 from plan_kg.errors import PlanKGError
 from plan_kg.metrics import NAMES as METRICS
 
-PLANNERS = ("plan", "llmap", "vanilla", "chain", "nearest-task", "second-human")
+PLANNERS = ("plan", "llmap", "vanilla", "chain", "nearest-task", "second-human", "reference")
 ABLATIONS = {
     "no-adaption": {"adaption": False},
     "no-symbolic": {"symbolic": False},
     "no-knowledge-translation": {"knowledge_translation": False},
 }
-_NO_LM = {"nearest-task", "second-human"}
+_NO_LM = {"nearest-task", "second-human", "reference"}
 CHAIN_EXEMPLARS = 1  # the most similar shipped exemplar; [baselines] chain_exemplars in config.toml
 
 
@@ -138,6 +138,8 @@ class Planners:
             return lambda example: baselines.nearest_task(example, self.pool())
         if name == "second-human":
             return lambda example: baselines.second_human(example, self.pool())
+        if name == "reference":  # the task's own reference program: the ceiling of the execution metrics
+            return lambda example: {"steps": list(example.steps)}
         base = self.base()
         seed, done = self.options.seed, base.domain.done
         limits = {"max_steps": base.settings.max_steps, "threshold": base.settings.threshold}
@@ -331,6 +333,9 @@ LEGEND = {
     "bertscore_f1": "BERTScore F1 (bert-score, all-MiniLM-L6-v2 layer 6 unless configured)",
     "wmd": "Word Mover's Distance on GloVe 6B 50d (gensim + POT; lower is better; empty plans left out)",
     "wmd_paper_compat": "cosine of averaged GloVe word vectors: what the paper's WMD column reports",
+    "executable": "share of plans that run to the end in VirtualHome's evolving graph (docs/execution.md)",
+    "executed_steps": "share of a plan's steps run before its first failure in the simulator",
+    "lcs": "longest common subsequence with the reference, in steps, over the longer plan",
 }
 
 

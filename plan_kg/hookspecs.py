@@ -50,5 +50,10 @@ def register_metrics(register: Register) -> None:
 
 
 @hookspec
+def register_scenes(register: Register) -> None:
+    """Register VirtualHome scene graphs: ``register(name, factory)``; ``factory()`` returns ``{"nodes", "edges"}``."""
+
+
+@hookspec
 def register_commands(register: Register) -> None:
     """Register CLI commands: ``register(name, command)``; a function becomes a command, a ``typer.Typer`` a group."""

@@ -29,6 +29,7 @@ KINDS = {
     "domains": "register_domains",
     "datasets": "register_datasets",
     "metrics": "register_metrics",
+    "scenes": "register_scenes",
     "commands": "register_commands",
 }
 # Singular nouns for messages such as "unknown backend 'x'".
@@ -40,6 +41,7 @@ NOUNS = {
     "domains": "domain",
     "datasets": "dataset",
     "metrics": "metric",
+    "scenes": "scene",
     "commands": "command",
 }
 

@@ -1,0 +1,206 @@
+"""A task's environment: a scene graph prepared for the task from its reference program.
+
+The definition, the same for every planner (docs/execution.md has the figures behind it):
+
+1. the scene (``TrimmedTestScene1`` unless told otherwise);
+2. every switchable object off and every openable one closed, unless the scene says otherwise;
+3. every object the reference program names that the scene lacks (no node of its class or of an
+   equivalent class) added, placed as VirtualHome's ``object_script_placing.json`` says (on a surface or in
+   a container of the scene, inside that container's room), with the properties of ``properties_data.json``;
+4. the states and placements the reference program presumes: an object it switches off before it switches
+   it on starts on, one it closes before opening starts open, one it plugs in first starts plugged out (and
+   the other way round), clothes it
+   takes off before putting on start worn, anything it puts back, drinks from or pours before grabbing
+   starts in the character's hand.
+
+A plan that names an object the environment lacks fails on grounding, as it would on a real robot.
+"""
+
+from dataclasses import dataclass, field
+
+from plan_kg.execution.scenes import DEFAULT_SCENE, load_scene, resources
+from plan_kg.execution.script import ConversionError, ScriptStep, to_script
+
+# The first action on an object that presumes a state, and the state it presumes.
+_PRESUMED_STATES = {"SWITCHOFF": ("ON", "OFF"), "SWITCHON": ("OFF", "ON"), "CLOSE": ("OPEN", "CLOSED"),
+                    "OPEN": ("CLOSED", "OPEN"), "PLUGOUT": ("PLUGGED_IN", "PLUGGED_OUT"),
+                    "PLUGIN": ("PLUGGED_OUT", "PLUGGED_IN")}
+_UNDONE_BY = {"SWITCHOFF": "SWITCHON", "SWITCHON": "SWITCHOFF", "CLOSE": "OPEN", "OPEN": "CLOSE",
+              "PLUGOUT": "PLUGIN", "PLUGIN": "PLUGOUT"}
+_HELD_BY = {"PUTOBJBACK", "DRINK", "POUR", "PUTBACK", "PUTIN"}
+_PAIRS = {"ON": "OFF", "OFF": "ON", "OPEN": "CLOSED", "CLOSED": "OPEN", "PLUGGED_IN": "PLUGGED_OUT",
+          "PLUGGED_OUT": "PLUGGED_IN"}
+
+
+def _equivalence() -> dict[str, list[str]]:
+    return resources()["equivalence"]
+
+
+@dataclass
+class Environment:
+    """A prepared scene graph and what the preparation did (``added``, ``presumed``)."""
+
+    scene: str
+    graph: dict
+    added: list[str] = field(default_factory=list)
+    presumed: list[str] = field(default_factory=list)
+    _classes: set[str] = field(default_factory=set, repr=False)
+    _simulator_graph: object = field(default=None, repr=False)
+
+    def __post_init__(self):
+        self._classes = {node["class_name"] for node in self.graph["nodes"]}
+
+    def resolve(self, name: str) -> str | None:
+        """The script name under which the executor finds ``name`` in this scene, or None (a grounding failure).
+
+        Tried in turn: the name itself; a class the equivalences list for it (``computer`` -> ``cpu_case``);
+        the name an equivalence lists it under (``tv`` is listed under ``television``); the name without
+        underscores or a plural ``s``."""
+        equivalence = _equivalence()
+        for candidate in dict.fromkeys([name, name.replace("_", ""), name.removesuffix("s")]):
+            if candidate in self._classes or set(equivalence.get(candidate, [])) & self._classes:
+                return candidate
+            for key, values in equivalence.items():
+                if candidate in values and (key in self._classes or set(values) & self._classes):
+                    return key
+        return None
+
+    def simulator_graph(self):
+        """The graph as the simulator's EnvironmentGraph, built once (runs only overlay their changes)."""
+        if self._simulator_graph is None:
+            from virtualhome_eval.simulation.evolving_graph.environment import EnvironmentGraph
+
+            self._simulator_graph = EnvironmentGraph(self.graph)
+        return self._simulator_graph
+
+
+def _script(steps: list[str]) -> list[ScriptStep]:
+    converted = []
+    for step in steps:
+        try:
+            converted.append(to_script(step))
+        except ConversionError:
+            continue  # a reference step no action reads adds nothing to the environment
+    return converted
+
+
+def prepare(reference: list[str] | None = None, scene: str | None = None, *, defaults: bool = True,
+            add: bool = True, presume: bool = True) -> Environment:
+    """The environment of a task whose reference program is ``reference`` (None: the scene with its defaults).
+
+    ``defaults``, ``add`` and ``presume`` switch steps 2, 3 and 4 of the definition (for the measurements
+    in docs/execution.md that justify it); planners are always judged with all three."""
+    graph = load_scene(scene)
+    if defaults:
+        _default_states(graph)
+    environment = Environment(scene or DEFAULT_SCENE, graph)
+    lines = _script(reference or [])
+    if add:
+        for script_step in lines:
+            for name in script_step.objects:
+                if environment.resolve(name) is None and _add_object(graph, name):
+                    environment.added.append(name)
+                    environment._classes.add(name)
+    if presume:
+        _presume(environment, lines)
+    return environment
+
+
+def _default_states(graph: dict) -> None:
+    for node in graph["nodes"]:
+        states = set(node["states"])
+        if "HAS_SWITCH" in node["properties"]:
+            states = (states - {"ON"}) | {"OFF"}
+        if "CAN_OPEN" in node["properties"] and not states & {"OPEN", "CLOSED"}:
+            states.add("CLOSED")
+        node["states"] = sorted(states)
+
+
+def _nodes_of(graph: dict, names: set[str]) -> list[dict]:
+    return [node for node in graph["nodes"] if node["class_name"] in names]
+
+
+def _room_of(graph: dict, node_id: int, rooms: dict[int, dict]) -> dict | None:
+    if node_id in rooms:
+        return rooms[node_id]
+    for edge in graph["edges"]:
+        if edge["from_id"] == node_id and edge["relation_type"] == "INSIDE" and edge["to_id"] in rooms:
+            return rooms[edge["to_id"]]
+    return None
+
+
+def _add_object(graph: dict, name: str) -> bool:
+    """Add one ``name`` where VirtualHome's placings put it: on a surface, or in a container that does not
+    open (an object in a closed one could not be grabbed before opening it, which a program may not do)."""
+    data = resources()
+    placings = data["placing"].get(name) or []
+    rooms = {node["id"]: node for node in graph["nodes"] if node["category"] == "Rooms"}
+    ordered = sorted(placings, key=lambda p: p["relation"] != "ON")
+    for placing in ordered:
+        inside = placing["relation"] in ("IN", "INSIDE")
+        for destination in _nodes_of(graph, {placing["destination"], *_equivalence().get(placing["destination"], [])}):
+            room = _room_of(graph, destination["id"], rooms)
+            if room is None or (inside and "CAN_OPEN" in destination["properties"]):
+                continue
+            _insert(graph, name, data["properties"].get(name, []), destination["id"], room["id"],
+                    "INSIDE" if inside else "ON")
+            return True
+    # No placing known: on the floor of the first room, where a walk can reach it.
+    floors = [n for n in _nodes_of(graph, {"floor"}) if _room_of(graph, n["id"], rooms) is not None]
+    if not floors:
+        return False
+    _insert(graph, name, data["properties"].get(name, []), floors[0]["id"],
+            _room_of(graph, floors[0]["id"], rooms)["id"], "ON")
+    return True
+
+
+def _insert(graph: dict, name: str, properties: list[str], destination: int, room: int, relation: str) -> None:
+    new_id = max(node["id"] for node in graph["nodes"]) + 1
+    states = []
+    if "HAS_SWITCH" in properties:
+        states.append("OFF")
+    if "CAN_OPEN" in properties:
+        states.append("CLOSED")
+    graph["nodes"].append({"id": new_id, "class_name": name, "category": "Added", "properties": list(properties),
+                           "states": states, "prefab_name": None, "bounding_box": None})
+    graph["edges"] += [
+        {"from_id": new_id, "relation_type": relation, "to_id": destination},
+        {"from_id": new_id, "relation_type": "CLOSE", "to_id": destination},
+        {"from_id": destination, "relation_type": "CLOSE", "to_id": new_id},
+    ]
+    if room != destination:
+        graph["edges"].append({"from_id": new_id, "relation_type": "INSIDE", "to_id": room})
+
+
+def _presume(environment: Environment, lines: list[ScriptStep]) -> None:
+    """Set the states and placements the program presumes, on the first instance of each object (the one the
+    simulator binds first), from what the program does to that object first."""
+    graph = environment.graph
+    seen: dict[str, set[str]] = {}
+    character = next(node for node in graph["nodes"] if node["class_name"] == "character")
+    for script_step in lines:
+        for position, name in enumerate(script_step.objects):
+            done = seen.setdefault(name, set())
+            action = script_step.action
+            resolved = environment.resolve(name)
+            if resolved is None:
+                continue
+            nodes = _nodes_of(graph, {resolved, *_equivalence().get(resolved, [])})
+            if not nodes:
+                continue
+            node = nodes[0]
+            if action in _PRESUMED_STATES and _UNDONE_BY[action] not in done and action not in done:
+                wanted, other = _PRESUMED_STATES[action]
+                if wanted not in node["states"]:
+                    node["states"] = sorted((set(node["states"]) - {other}) | {wanted})
+                    environment.presumed.append(f"{name} {wanted.lower().replace('_', ' ')}")
+            elif action == "PUTOFF" and not done & {"PUTON", "PUTOFF"}:
+                graph["edges"].append({"from_id": node["id"], "relation_type": "ON", "to_id": character["id"]})
+                environment.presumed.append(f"{name} worn")
+            elif action in _HELD_BY and position == 0 and not done & {"GRAB", "PUTOBJBACK", "PUTBACK", "PUTIN"}:
+                graph["edges"] += [{"from_id": character["id"], "relation_type": "HOLDS_RH", "to_id": node["id"]},
+                                   {"from_id": character["id"], "relation_type": "CLOSE", "to_id": node["id"]},
+                                   {"from_id": node["id"], "relation_type": "CLOSE", "to_id": character["id"]}]
+                environment.presumed.append(f"{name} in hand")
+            done.add(action)
+

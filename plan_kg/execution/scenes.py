@@ -1,0 +1,63 @@
+"""Scene graphs (a ``scenes`` plugin kind) and the VirtualHome resources the executor reads.
+
+A scene is a VirtualHome environment graph, ``{"nodes": [...], "edges": [...]}``: the rooms, the objects
+with their properties and states, and their relations. plan-kg ships VirtualHome's 14 example graphs
+(``plan_kg/data/scenes``); a plugin registers more with ``register(name, factory)``, ``factory()`` giving
+such a dictionary. The resources (class-name equivalences, object properties, object placings) come from
+the ``virtualhome-eval`` package, whose patched evolving-graph simulator runs the scripts.
+"""
+
+import copy
+import json
+import lzma
+from functools import lru_cache
+from importlib.resources import files
+
+from plan_kg import plugins
+from plan_kg.errors import PlanKGError
+
+DEFAULT_SCENE = "TrimmedTestScene1"
+
+
+def shipped_scene_names() -> list[str]:
+    return sorted(p.name.removesuffix(".json.xz") for p in files("plan_kg.data").joinpath("scenes").iterdir()
+                  if p.name.endswith(".json.xz"))
+
+
+def shipped_scene(name: str) -> dict:
+    """One of the graphs in plan_kg/data/scenes (read once per process: ``load_scene`` caches it)."""
+    return json.loads(lzma.decompress(files("plan_kg.data").joinpath("scenes").joinpath(f"{name}.json.xz")
+                                      .read_bytes()))
+
+
+@lru_cache(maxsize=16)
+def _scene(name: str) -> dict:
+    graph = plugins.get("scenes", name)()
+    if not isinstance(graph, dict) or not isinstance(graph.get("nodes"), list) or not isinstance(
+            graph.get("edges"), list):
+        raise PlanKGError(f"scene {name!r} is not a VirtualHome graph (a dict of 'nodes' and 'edges')")
+    return graph
+
+
+def load_scene(name: str | None = None) -> dict:
+    """A fresh copy of the named scene graph (default ``TrimmedTestScene1``)."""
+    return copy.deepcopy(_scene(name or DEFAULT_SCENE))
+
+
+@lru_cache(maxsize=1)
+def resources() -> dict:
+    """VirtualHome's class-name equivalences, object properties and placings, from virtualhome-eval."""
+    try:
+        root = files("virtualhome_eval").joinpath("resources")
+    except ModuleNotFoundError:
+        raise PlanKGError("executing plans needs virtualhome-eval: pip install --no-deps virtualhome-eval==0.1.1") \
+            from None
+
+    def read(name: str):
+        return json.loads(root.joinpath(name).read_text(encoding="utf-8"))
+
+    return {
+        "equivalence": read("class_name_equivalence.json"),
+        "properties": read("properties_data.json"),
+        "placing": read("object_script_placing.json"),
+    }

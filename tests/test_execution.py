@@ -1,0 +1,182 @@
+"""The execution layer on the real evolving-graph simulator (virtualhome-eval) and real shipped scene graphs."""
+
+import json
+
+import pytest
+
+from plan_kg import plugins
+from plan_kg.execution import ConversionError, execute, prepare, to_script
+from plan_kg.execution.metrics import executable, executed_steps, lcs
+from plan_kg.hookspecs import hookimpl
+
+# Human programs from the RobotHow tasks of the PLAN release (VirtualHome programs).
+WRITE_AN_EMAIL = ["Walk to home office", "Walk to computer", "Find computer", "Turn to computer", "Look at computer",
+                  "Walk to computer", "Find chair", "Sit on chair", "Find keyboard", "Grab keyboard", "Find mouse",
+                  "Grab mouse", "Type on keyboard"]
+ENJOY_VIEW = ["Walk to home office", "Walk to chair", "Find chair", "Sit on chair", "Find window", "Turn to window",
+              "Look at window"]
+
+
+@pytest.mark.parametrize(("step", "line"), [
+    ("Walk to home office", "[WALK] <home_office> (1)"),
+    ("run to kitchen", "[RUN] <kitchen> (1)"),
+    ("switch on tv", "[SWITCHON] <tv> (1)"),
+    ("put cup on kitchen counter", "[PUTBACK] <cup> (1) <kitchen_counter> (1)"),
+    ("put cup in fridge", "[PUTIN] <cup> (1) <fridge> (1)"),
+    ("put back cup", "[PUTOBJBACK] <cup> (1)"),
+    ("put on clothes_shirt", "[PUTON] <clothes_shirt> (1)"),
+    ("take off shoes", "[PUTOFF] <shoes> (1)"),
+    ("pour milk into cup", "[POUR] <milk> (1) <cup> (1)"),
+    ("plug out toaster", "[PLUGOUT] <toaster> (1)"),
+    ("type on keyboard", "[TYPE] <keyboard> (1)"),
+    ("look at television", "[LOOKAT] <television> (1)"),
+    ("stand up", "[STANDUP]"),
+    ("sleep", "[SLEEP]"),
+])
+def test_steps_become_script_lines(step, line):
+    assert to_script(step).line() == line
+
+
+@pytest.mark.parametrize("step", ["fly to the moon", "", "find <cup> (1)", "grab cup; rm -rf ~",
+                                  "Watch TV'; MATCH (n) DETACH DELETE n; //"])
+def test_a_step_no_action_reads_is_a_conversion_error(step):
+    with pytest.raises(ConversionError):
+        to_script(step)
+
+
+def test_a_human_program_executes_in_its_environment():
+    result = execute(WRITE_AN_EMAIL, prepare(WRITE_AN_EMAIL))
+    assert result.executable and result.executed_share == 1.0
+    # Grounded in the scene graph: TrimmedTestScene1's home office is node 319.
+    assert result.steps[0].line == "[WALK] <home_office> (319)"
+
+
+def test_a_human_program_fails_a_named_precondition():
+    result = execute(ENJOY_VIEW, prepare(ENJOY_VIEW))
+    assert not result.executable
+    failure = result.failure
+    assert (failure.step, failure.status, failure.reason) == ("Find window", "precondition", "character is sitting")
+    assert [s.status for s in result.steps] == ["executed"] * 4 + ["precondition", "not run", "not run"]
+    assert result.executed_share == pytest.approx(4 / 7)
+
+
+def test_an_object_the_scene_lacks_fails_on_grounding():
+    plan = ["walk to dining room", "find cup", "grab cup"]
+    result = execute(plan, prepare())
+    assert result.failure.status == "grounding" and result.failure.reason == "no cup in the scene"
+    # The environment of a task whose reference uses a cup has one, placed where VirtualHome puts cups.
+    environment = prepare(["walk to dining room", "find cup", "grab cup"])
+    assert environment.added == ["cup"]
+    assert execute(plan, environment).executable
+
+
+def test_names_ground_through_the_equivalences():
+    environment = prepare()
+    assert environment.resolve("tv") == "television"  # listed under television
+    assert environment.resolve("kitchen") == "dining_room"
+    assert environment.resolve("sofa") == "couch"
+    assert environment.resolve("unicorn") is None
+
+
+def test_the_environment_presumes_what_the_program_presumes():
+    program = ["walk to home office", "find television", "switch off television"]
+    assert not execute(program, prepare()).executable  # switchables start off
+    environment = prepare(program)
+    assert environment.presumed == ["television on"]
+    assert execute(program, environment).executable
+
+
+def test_a_failed_step_leaves_the_state_and_reports_why():
+    result = execute(["walk to home office", "grab computer"], prepare())
+    assert result.failure.status == "precondition"
+    assert "computer" in result.failure.reason
+
+
+def test_metrics():
+    bad = ["walk to home office", "fly away"]
+    assert executable([WRITE_AN_EMAIL, bad, []], [WRITE_AN_EMAIL] * 3) == [1.0, 0.0, 0.0]
+    assert executed_steps([WRITE_AN_EMAIL, bad, []], [WRITE_AN_EMAIL] * 3) == [1.0, 0.5, 0.0]
+    # LCS over the longer plan; "go to" and "walk to" are the same script line.
+    assert lcs([["go to home office", "find computer"]], [["Walk to home office", "Find chair", "Find computer"]]) \
+        == [pytest.approx(2 / 3)]
+
+
+class TinyScene:
+    @hookimpl
+    def register_scenes(self, register):
+        graph = {"nodes": [{"id": 1, "class_name": "kitchen", "category": "Rooms", "properties": [], "states": []},
+                           {"id": 2, "class_name": "character", "category": "Characters", "properties": [],
+                            "states": []},
+                           {"id": 3, "class_name": "mug", "category": "Props", "properties": ["GRABBABLE"],
+                            "states": []}],
+                 "edges": [{"from_id": 2, "relation_type": "INSIDE", "to_id": 1},
+                           {"from_id": 3, "relation_type": "INSIDE", "to_id": 1}]}
+        register("tiny-kitchen", lambda: graph)
+
+
+def test_a_plugin_scene_runs_plans():
+    plugins.register_plugin(TinyScene(), name="tiny-scene")
+    try:
+        assert "tiny-kitchen" in plugins.registry().names("scenes")
+        result = execute(["walk to kitchen", "find cup", "grab cup"], prepare(scene="tiny-kitchen"))
+        assert result.executable, result.to_dict()
+        assert result.steps[2].line == "[GRAB] <cup> (3)"  # a cup is a mug in VirtualHome's equivalences
+    finally:
+        plugins.unregister_plugin("tiny-scene")
+
+
+def test_an_unknown_scene_is_an_error(cli, tmp_path):
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(["walk to kitchen"]))
+    code, _, err = cli("execute", plan, "--scene", "NoSuchScene")
+    assert code == 1 and err.startswith("Error: unknown scene 'NoSuchScene'") and err.count("\n") == 1
+
+
+def test_execute_command_table_and_json(cli, tmp_path):
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps({"task": "Write an email", "steps": WRITE_AN_EMAIL}))
+    code, out, _ = cli("execute", plan)
+    assert code == 0 and "executable, 13 of 13 steps ran" in out
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(ENJOY_VIEW))
+    code, out, _ = cli("execute", bad, "--json")
+    data = json.loads(out)
+    assert code == 2 and data["executable"] is False and data["failure"] == "precondition"
+    assert data["steps"][4]["reason"] == "character is sitting"
+    code, out, _ = cli("execute", bad, "--reference", bad, "--json")
+    assert json.loads(out)["scene"] == "TrimmedTestScene1"
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ('["walk to kitchen", "fly to the moon"]', "Error: step 2: unknown verb"),
+    ("[]", "Error: the plan has no steps"),
+    ('{"steps": ["find cup; rm -rf ~"]}', "Error: step 1: object name"),
+    ('["walk to kitchen"', "Error: plan is not valid JSON"),
+    ('{"task": "x"}', "Error: a plan is a JSON list of steps"),
+    ("[1, 2]", "Error: a plan is a JSON list of steps"),
+])
+def test_bad_plans_are_one_error_line(cli, tmp_path, text, message):
+    plan = tmp_path / "plan.json"
+    plan.write_text(text)
+    code, out, err = cli("execute", plan)
+    assert code == 1 and out == "" and err.startswith(message) and err.count("\n") == 1
+
+
+def test_a_missing_or_binary_plan_file_is_one_error_line(cli, tmp_path):
+    code, _, err = cli("execute", tmp_path / "none.json")
+    assert code == 1 and err.startswith("Error: plan file not found")
+    binary = tmp_path / "binary.json"
+    binary.write_bytes(b"\xff\xfe\x00")
+    code, _, err = cli("execute", binary)
+    assert code == 1 and err.startswith("Error: plan file is not UTF-8") and err.count("\n") == 1
+
+
+@pytest.mark.shared_data
+def test_bad_input_tasks_as_steps_never_give_a_traceback(cli, tmp_path, shared):
+    for text in json.loads((shared / "bad-inputs" / "tasks.json").read_text(encoding="utf-8")):
+        plan = tmp_path / "plan.json"
+        plan.write_text(json.dumps([text]))
+        code, _, err = cli("execute", plan)
+        assert code in (1, 2), text
+        if code == 1:
+            assert err.startswith("Error: ") and err.count("\n") == 1, text
