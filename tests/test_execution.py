@@ -180,3 +180,27 @@ def test_bad_input_tasks_as_steps_never_give_a_traceback(cli, tmp_path, shared):
         assert code in (1, 2), text
         if code == 1:
             assert err.startswith("Error: ") and err.count("\n") == 1, text
+
+
+def test_the_step_checker_accepts_what_executes_and_records_what_it_refused():
+    from plan_kg.execution.checker import StepChecker
+
+    checker = StepChecker(prepare())
+    assert checker("walk to home office", [])
+    assert not checker("grab unicorn", ["walk to home office"])  # grounding
+    assert not checker("grab computer", ["walk to home office"])  # precondition
+    assert checker("find computer", ["walk to home office"])
+    assert checker("switch on computer", ["walk to home office", "find computer"])  # the state evolved
+    assert not checker("switch on computer", ["walk to home office", "find computer", "switch on computer"])
+    assert checker("Done", [])
+    trace = checker.trace(3)
+    assert [r["step"] for r in trace] == ["walk to home office", "find computer", "switch on computer"]
+    assert [(r["step"], r["status"]) for r in trace[1]["refused"]] == [("grab unicorn", "grounding"),
+                                                                       ("grab computer", "precondition")]
+    assert trace[2]["line"] == "[SWITCHON] <computer> (170)"
+    # A plan that ended because every candidate was refused says so last.
+    checker = StepChecker(prepare())
+    assert not checker("sit on computer", [])
+    assert checker.trace(0) == [{"step": None, "status": "refused", "line": None, "reason": None,
+                                 "refused": [{"step": "sit on computer", "status": "precondition",
+                                              "reason": "<computer> was not walked to or found first"}]}]

@@ -65,12 +65,17 @@ def _reason(messages: list[str]) -> str:
 
 
 class Simulation:
-    """The evolving state of one run: ``try_step`` checks a step without keeping it, ``step`` keeps it."""
+    """The evolving state of one run: ``try_step`` checks a step without keeping it, ``step`` keeps it.
 
-    def __init__(self, environment: Environment):
+    ``in_place=True`` lets the simulator change the state in place instead of copying it each step (a fifth
+    faster); a failed step may then leave it half changed (a find that walks, then fails), so only a run that
+    stops at the first failure may use it."""
+
+    def __init__(self, environment: Environment, in_place: bool = False):
         from virtualhome_eval.simulation.evolving_graph.environment import EnvironmentState
 
         self.environment = environment
+        self.in_place = in_place
         self.state = EnvironmentState(environment.simulator_graph(), _equivalence(), instance_selection=False)
 
     def try_step(self, step: str):
@@ -92,7 +97,8 @@ class Simulation:
         line = ScriptLine(Action[converted.action], [ScriptObject(n, 1) for n in names], 1)
         info = ExecutionInfo()
         try:
-            after = next(ScriptExecutor.call_action_method(Script([line]), self.state, info, 0), None)
+            after = next(ScriptExecutor.call_action_method(Script([line]), self.state, info, 0,
+                                                           in_place=self.in_place), None)
         except Exception as error:  # the simulator's own assertion on a graph it cannot walk
             return StepResult(step, PRECONDITION, shown.line(), f"simulator: {error}"), None
         if after is None:
@@ -115,7 +121,7 @@ def _equivalence():
 
 def execute(steps: list[str], environment: Environment) -> Execution:
     """Run ``steps`` from the environment's initial state until the first failure."""
-    simulation = Simulation(environment)
+    simulation = Simulation(environment, in_place=True)
     execution = Execution()
     for step in steps:
         if execution.failure is not None:

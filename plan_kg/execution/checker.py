@@ -1,0 +1,43 @@
+"""Planning with the simulator: a step checker the step loop asks before it accepts a step.
+
+``StepChecker(environment)`` is the loop's ``accept(step, steps)``: it runs the step in the evolving state
+of the plan so far and accepts it only if it executes, so a step that fails its preconditions (or names an
+object the environment lacks, or is no script line) is replaced by the loop's next candidate. ``records``
+says, for each accepted step, what the simulator did and which candidates it refused before, and why.
+"""
+
+from plan_kg.execution.environment import Environment
+from plan_kg.execution.run import Simulation
+
+
+class StepChecker:
+    def __init__(self, environment: Environment, done: str = "Done"):
+        self.simulation = Simulation(environment)
+        self.done = done.lower()
+        self.records: list[dict] = []
+        self._refused: list[dict] = []
+
+    def __call__(self, step: str, steps: list[str]) -> bool:
+        if step.lower() == self.done:  # the end of the plan is no action
+            self.records.append({"step": step, "status": "done", "line": None, "reason": None,
+                                 "refused": self._refused})
+            self._refused = []
+            return True
+        result, after = self.simulation.try_step(step)
+        if after is None:
+            self._refused.append({"step": step, "status": result.status, "reason": result.reason})
+            return False
+        self.simulation.state = after
+        self.records.append({"step": step, "status": result.status, "line": result.line, "reason": None,
+                             "refused": self._refused})
+        self._refused = []
+        return True
+
+    def trace(self, plan_length: int) -> list[dict]:
+        """One record per step of the final plan (the loop may drop a repeated tail it ran), then the candidates
+        refused when the plan ended because every one failed."""
+        records = self.records[:plan_length]
+        if self._refused:
+            records.append({"step": None, "status": "refused", "line": None, "reason": None,
+                            "refused": self._refused})
+        return records
