@@ -5,8 +5,10 @@ The definition, the same for every planner (docs/execution.md has the figures be
 1. the scene (``TrimmedTestScene1`` unless told otherwise);
 2. every switchable object off and every openable one closed, unless the scene says otherwise;
 3. every object the reference program names that the scene lacks (no node of its class or of an
-   equivalent class) added, placed as VirtualHome's ``object_script_placing.json`` says (on a surface or in
-   a container of the scene, inside that container's room), with the properties of ``properties_data.json``;
+   equivalent class) added, with the properties of ``properties_data.json``: inside the container the
+   program has open when it first uses the object (it opens the fridge, then finds the milk), else where
+   VirtualHome's ``object_script_placing.json`` puts it (on a surface, or in a container that does not
+   open), in that place's room;
 4. the states and placements the reference program presumes: an object it switches off before it switches
    it on starts on, one it closes before opening starts open, one it plugs in first starts plugged out (and
    the other way round), clothes it
@@ -96,14 +98,35 @@ def prepare(reference: list[str] | None = None, scene: str | None = None, *, def
     environment = Environment(scene or DEFAULT_SCENE, graph)
     lines = _script(reference or [])
     if add:
-        for script_step in lines:
-            for name in script_step.objects:
-                if environment.resolve(name) is None and _add_object(graph, name):
-                    environment.added.append(name)
-                    environment._classes.add(name)
+        _add_missing(environment, lines)
     if presume:
         _presume(environment, lines)
     return environment
+
+
+def _add_missing(environment: Environment, lines: list[ScriptStep]) -> None:
+    """Add what the program names and the scene lacks: into the container the program has open when it first
+    uses the object (it opens the fridge, then finds the milk), else where VirtualHome's placings put it."""
+    graph = environment.graph
+    opened: list[str] = []
+    for script_step in lines:
+        if script_step.action == "OPEN":
+            opened.append(script_step.objects[0])
+        elif script_step.action == "CLOSE" and script_step.objects[0] in opened:
+            opened.remove(script_step.objects[0])
+        for name in script_step.objects:
+            if environment.resolve(name) is not None:
+                continue
+            container = next(iter(_instances(environment, opened[-1])), None) if opened else None
+            if _add_object(graph, name, container):
+                environment.added.append(name)
+                environment._classes.add(name)
+
+
+def _instances(environment: Environment, name: str) -> list[dict]:
+    """The scene's nodes the simulator would bind ``name`` to, in the order it tries them."""
+    resolved = environment.resolve(name)
+    return _nodes_of(environment.graph, {resolved, *_equivalence().get(resolved, [])}) if resolved else []
 
 
 def _default_states(graph: dict) -> None:
@@ -129,12 +152,17 @@ def _room_of(graph: dict, node_id: int, rooms: dict[int, dict]) -> dict | None:
     return None
 
 
-def _add_object(graph: dict, name: str) -> bool:
-    """Add one ``name`` where VirtualHome's placings put it: on a surface, or in a container that does not
-    open (an object in a closed one could not be grabbed before opening it, which a program may not do)."""
+def _add_object(graph: dict, name: str, container: dict | None = None) -> bool:
+    """Add one ``name`` inside ``container``, or where VirtualHome's placings put it: on a surface, or in a
+    container that does not open (one in a closed container could not be grabbed before opening it, which a
+    program may not do)."""
     data = resources()
     placings = data["placing"].get(name) or []
     rooms = {node["id"]: node for node in graph["nodes"] if node["category"] == "Rooms"}
+    room = _room_of(graph, container["id"], rooms) if container else None
+    if room is not None:
+        _insert(graph, name, data["properties"].get(name, []), container["id"], room["id"], "INSIDE")
+        return True
     ordered = sorted(placings, key=lambda p: p["relation"] != "ON")
     for placing in ordered:
         inside = placing["relation"] in ("IN", "INSIDE")
@@ -182,10 +210,7 @@ def _presume(environment: Environment, lines: list[ScriptStep]) -> None:
         for position, name in enumerate(script_step.objects):
             done = seen.setdefault(name, set())
             action = script_step.action
-            resolved = environment.resolve(name)
-            if resolved is None:
-                continue
-            nodes = _nodes_of(graph, {resolved, *_equivalence().get(resolved, [])})
+            nodes = _instances(environment, name)
             if not nodes:
                 continue
             node = nodes[0]
