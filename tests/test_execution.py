@@ -70,6 +70,15 @@ def test_an_object_the_scene_lacks_fails_on_grounding():
     assert execute(plan, environment).executable
 
 
+def test_an_object_first_used_in_an_open_container_starts_inside_it():
+    program = ["walk to dining room", "find freezer", "open freezer", "find milk", "grab milk", "close freezer"]
+    environment = prepare(program)
+    milk = next(node for node in environment.graph["nodes"] if node["class_name"] == "milk")
+    freezer = next(node for node in environment.graph["nodes"] if node["class_name"] == "freezer")
+    assert {"from_id": milk["id"], "relation_type": "INSIDE", "to_id": freezer["id"]} in environment.graph["edges"]
+    assert execute(program, environment).executable
+
+
 def test_names_ground_through_the_equivalences():
     environment = prepare()
     assert environment.resolve("tv") == "television"  # listed under television
