@@ -143,13 +143,14 @@ def _nodes_of(graph: dict, names: set[str]) -> list[dict]:
     return [node for node in graph["nodes"] if node["class_name"] in names]
 
 
-def _room_of(graph: dict, node_id: int, rooms: dict[int, dict]) -> dict | None:
-    if node_id in rooms:
-        return rooms[node_id]
+def _rooms_of(graph: dict) -> dict[int, dict]:
+    """Each node's room (a room is its own), from the INSIDE edges."""
+    rooms = {node["id"]: node for node in graph["nodes"] if node["category"] == "Rooms"}
+    located = dict(rooms)
     for edge in graph["edges"]:
-        if edge["from_id"] == node_id and edge["relation_type"] == "INSIDE" and edge["to_id"] in rooms:
-            return rooms[edge["to_id"]]
-    return None
+        if edge["relation_type"] == "INSIDE" and edge["to_id"] in rooms:
+            located[edge["from_id"]] = rooms[edge["to_id"]]
+    return located
 
 
 def _add_object(graph: dict, name: str, container: dict | None = None) -> bool:
@@ -158,8 +159,8 @@ def _add_object(graph: dict, name: str, container: dict | None = None) -> bool:
     program may not do)."""
     data = resources()
     placings = data["placing"].get(name) or []
-    rooms = {node["id"]: node for node in graph["nodes"] if node["category"] == "Rooms"}
-    room = _room_of(graph, container["id"], rooms) if container else None
+    rooms = _rooms_of(graph)
+    room = rooms.get(container["id"]) if container else None
     if room is not None:
         _insert(graph, name, data["properties"].get(name, []), container["id"], room["id"], "INSIDE")
         return True
@@ -167,18 +168,18 @@ def _add_object(graph: dict, name: str, container: dict | None = None) -> bool:
     for placing in ordered:
         inside = placing["relation"] in ("IN", "INSIDE")
         for destination in _nodes_of(graph, {placing["destination"], *_equivalence().get(placing["destination"], [])}):
-            room = _room_of(graph, destination["id"], rooms)
+            room = rooms.get(destination["id"])
             if room is None or (inside and "CAN_OPEN" in destination["properties"]):
                 continue
             _insert(graph, name, data["properties"].get(name, []), destination["id"], room["id"],
                     "INSIDE" if inside else "ON")
             return True
     # No placing known: on the floor of the first room, where a walk can reach it.
-    floors = [n for n in _nodes_of(graph, {"floor"}) if _room_of(graph, n["id"], rooms) is not None]
+    floors = [n for n in _nodes_of(graph, {"floor"}) if n["id"] in rooms]
     if not floors:
         return False
     _insert(graph, name, data["properties"].get(name, []), floors[0]["id"],
-            _room_of(graph, floors[0]["id"], rooms)["id"], "ON")
+            rooms[floors[0]["id"]]["id"], "ON")
     return True
 
 

@@ -7,7 +7,6 @@ such a dictionary. The resources (class-name equivalences, object properties, ob
 the ``virtualhome-eval`` package, whose patched evolving-graph simulator runs the scripts.
 """
 
-import copy
 import json
 import lzma
 from functools import lru_cache
@@ -40,8 +39,11 @@ def _scene(name: str) -> dict:
 
 
 def load_scene(name: str | None = None) -> dict:
-    """A fresh copy of the named scene graph (default ``TrimmedTestScene1``)."""
-    return copy.deepcopy(_scene(name or DEFAULT_SCENE))
+    """A copy of the named scene graph (default ``TrimmedTestScene1``) to prepare: new node dicts (their
+    states get replaced) and a new edge list (edges get added); the edge dicts themselves are shared, since
+    nothing changes one (a deep copy took most of a preparation's time)."""
+    graph = _scene(name or DEFAULT_SCENE)
+    return {"nodes": [dict(node) for node in graph["nodes"]], "edges": list(graph["edges"])}
 
 
 @lru_cache(maxsize=1)
