@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from plan_kg import config, plugins
+from plan_kg import config, plugins, workers
 from plan_kg.datasets import SETTINGS, Dataset, Example
 from plan_kg.errors import PlanKGError
 from plan_kg.metrics import NAMES as METRICS
@@ -44,6 +44,7 @@ class Options:
     constructed: bool = False  # build the counterfactual tasks with the seed instead of the shipped ones
     backend: str | None = None
     model: str | None = None
+    jobs: int = 1  # worker processes planning at once (see plan_kg.workers)
 
 
 def planner_names(options: Options) -> list[str]:
@@ -211,20 +212,49 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
             if (name, example.id) not in records or records[(name, example.id)].get("error") is not None]
     if todo:
         _check_metrics(metrics)
-    planners = Planners(dataset, options)
     with path.open("a", encoding="utf-8") as sink:
-        for done, (name, example) in enumerate(todo):
-            if progress:
-                progress(done, len(todo), f"{name}: {example.task}")
-            record = _run_one(name, example, planners)
-            records[(name, example.id)] = record
+
+        def keep(record: dict) -> None:
+            records[(record["planner"], record["id"])] = record
             sink.write(json.dumps(record, ensure_ascii=False) + "\n")
             sink.flush()  # an interrupted run keeps every finished task
+
+        if options.jobs > 1 and len(todo) > 1:
+            # Written in the order the tasks finish; a rerun resumes from them all the same.
+            finished = []
+
+            def arrived(_index: int, record: dict) -> None:
+                keep(record)
+                finished.append(record)
+                if progress:
+                    progress(len(finished), len(todo), f"{record['planner']}: {record['task']}")
+
+            if progress:
+                progress(0, len(todo), f"starting {min(options.jobs, len(todo))} workers")
+            workers.run(options.jobs, _worker_planners, (dataset, options), _worker_task, todo, arrived)
+        else:
+            planners = Planners(dataset, options)
+            for done, (name, example) in enumerate(todo):
+                if progress:
+                    progress(done, len(todo), f"{name}: {example.task}")
+                keep(_run_one(name, example, planners))
     if progress:
         progress(len(todo), len(todo), "scoring")
     if _score(list(records.values()), metrics):
         _rewrite(path, records)
     return write_results(out, options, names, examples, records, list(metrics))
+
+
+def _worker_planners(dataset: Dataset, options: Options) -> Planners:
+    """A worker process's planners, built once; one thread each, N workers sharing the machine's cores."""
+    import torch
+
+    torch.set_num_threads(1)
+    return Planners(dataset, options)
+
+
+def _worker_task(planners: Planners, task: tuple[str, Example]) -> dict:
+    return _run_one(*task, planners)
 
 
 def _check_metrics(metrics: dict) -> None:

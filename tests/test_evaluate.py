@@ -122,6 +122,7 @@ def test_robothow_rows_with_every_metric(cli, tmp_path):
         (("--dataset", "robothow", "--metric", "bleu4"), "unknown metric 'bleu4'"),
         (("--dataset", "robothow", "--setting", "sideways"), "unknown setting 'sideways'"),
         (("--dataset", "robothow", "--limit", "0"), "--limit must be at least 1"),
+        (("--dataset", "robothow", "--jobs", "0"), "--jobs must be at least 1"),
     ],
 )
 def test_bad_input_is_one_error_line(cli, data, tmp_path, args, message):

@@ -31,6 +31,7 @@ def evaluate(
     ),
     backend: str = typer.Option(None, help="Generation backend (default: hf)."),
     model: str = typer.Option(None, help="Model name or path for the backend."),
+    jobs: int = typer.Option(1, help="Plan in N worker processes at once (each loads the model once, one thread)."),
     json_output: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Evaluate planners on RobotHow or WikiHow with the paper's metrics (--ablation adds plan-<ablation>)."""
@@ -41,8 +42,10 @@ def evaluate(
 
     if limit is not None and limit < 1:
         raise PlanKGError("--limit must be at least 1")
+    if jobs < 1:
+        raise PlanKGError("--jobs must be at least 1")
     options = Options(dataset=dataset, out=out, data_dir=data, setting=setting, limit=limit, seed=seed,
-                      constructed=constructed, backend=backend, model=model)
+                      constructed=constructed, backend=backend, model=model, jobs=jobs)
     if planner:
         options.planners = list(planner)
     if ablation:

@@ -1,0 +1,97 @@
+"""Work items in N worker processes, the results back in this process as each finishes (``evaluate --jobs``).
+
+Each worker is a fresh process ("spawn": it inherits no loaded model, thread pool or database connection from
+this one), sets itself up once (``setup(*args)``, e.g. loading a model) and is then sent one item at a time,
+the next whenever it is free, so a slow item never holds up the others. Processes rather than threads for every
+backend: a local model plans in parallel only so, and with an HTTP backend N workers keep N requests in
+flight without asking any plugin (store, translator, backend) to be thread-safe.
+
+Workers ignore SIGINT: Ctrl-C reaches the whole process group, and this process alone decides what it means.
+Whatever ends the run here (Ctrl-C, an error, a worker that died) terminates every worker before
+``run`` returns or raises.
+"""
+
+import multiprocessing
+import signal
+from collections.abc import Callable, Sequence
+from multiprocessing.connection import wait
+
+from plan_kg.errors import PlanKGError
+
+STOP_SECONDS = 10  # how long a worker told to stop may take before it is killed
+
+
+def _stop(_signal, _frame):
+    # SIGTERM from the parent ends a worker as an exit, not a kill: its exit handlers run, and the locks its
+    # libraries made (tqdm's, torch's) are released rather than reported as leaked by multiprocessing.
+    raise SystemExit(128 + signal.SIGTERM)
+
+
+def _worker(setup: Callable, args: tuple, work: Callable, channel) -> None:
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # blocked by the parent until now
+    try:
+        state = setup(*args)
+        while (item := channel.recv()) is not None:
+            channel.send((work(state, item), None))
+    except Exception as error:  # sent as a message: any exception travels so, whether it pickles or not
+        channel.send((None, str(error) if isinstance(error, PlanKGError) else f"{type(error).__name__}: {error}"))
+
+
+def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence,
+        on_result: Callable[[int, object], None]) -> None:
+    """``on_result(i, work(state, items[i]))`` for every item, ``state = setup(*args)`` once in each of ``jobs``
+    worker processes. ``setup`` and ``work`` must be module-level functions and ``args`` and the items
+    picklable. An exception that ``work`` lets out stops the run as a PlanKGError with its message."""
+    context = multiprocessing.get_context("spawn")
+    # A pipe each, the next item sent to whichever worker is free: no shared queue that a terminated worker
+    # could leave locked, and a worker that dies shows as its pipe's end.
+    workers, busy = {}, {}
+    upcoming = iter(range(len(items)))
+    try:
+        # Started with SIGINT blocked, which they inherit, so a Ctrl-C while a worker is still importing
+        # cannot kill it with a traceback before it has set SIGINT aside; this process gets its own after.
+        blocked = hasattr(signal, "pthread_sigmask")
+        if blocked:
+            previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            for _ in range(min(jobs, len(items))):
+                channel, far_end = context.Pipe()
+                worker = context.Process(target=_worker, args=(setup, args, work, far_end), daemon=True)
+                worker.start()
+                far_end.close()
+                workers[channel] = worker
+        finally:
+            if blocked:
+                signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for channel in workers:
+            index = next(upcoming)
+            channel.send(items[index])
+            busy[channel] = index
+        while busy:
+            for channel in wait(list(busy)):
+                try:
+                    result, error = channel.recv()
+                except EOFError:
+                    workers[channel].join(5)
+                    code = workers[channel].exitcode
+                    raise PlanKGError(f"a worker process died (exit code {code}) before its work was done") from None
+                if error is not None:
+                    raise PlanKGError(error)
+                on_result(busy.pop(channel), result)
+                index = next(upcoming, None)
+                channel.send(None if index is None else items[index])
+                if index is not None:
+                    busy[channel] = index
+    finally:
+        for worker in workers.values():
+            if worker.is_alive():
+                worker.terminate()
+        for channel, worker in workers.items():
+            worker.join(STOP_SECONDS)
+            if worker.is_alive():  # stuck where Python cannot raise (inside a long native call)
+                worker.kill()
+                worker.join()
+            channel.close()
