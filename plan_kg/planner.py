@@ -6,7 +6,9 @@
 3-5. the step loop (``steps``): prompt aggregation, generation, admissible translation, the stop rule.
 """
 
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from functools import lru_cache
 
@@ -61,6 +63,30 @@ class Plan:
         return asdict(self)
 
 
+def in_background(work: Callable[[], object]) -> Callable[[], object]:
+    """Start ``work`` in a thread; the returned call waits for its result or raises its error.
+
+    A daemon thread, so that Ctrl-C during loading ends the process instead of waiting for the work."""
+    outcome: dict = {}
+
+    def run() -> None:
+        try:
+            outcome["result"] = work()
+        except BaseException as error:  # re-raised in the caller's thread
+            outcome["error"] = error
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+
+    def result():
+        thread.join()
+        if "error" in outcome:
+            raise outcome["error"]
+        return outcome["result"]
+
+    return result
+
+
 @lru_cache(maxsize=4)
 def _admissible(domain: Domain, translator_name: str | None, translator_model: str | None) -> AdmissibleSteps:
     # Keyed on the frozen Domain, so a second plan in the same process reuses the embedded step set.
@@ -95,7 +121,13 @@ class Planner:
         self.exemplar = self.domain.exemplar if exemplar else None
         self.store = open_store(store, **(store_options or {}))
         self.translator = load_translator(self.translator_name, self.translator_model)
+        # The domain's steps are embedded (first run) or read from the cache while the language model loads.
+        # Only this overlaps, after one embedding here has done the translator's own lazy imports: importing
+        # transformers from two threads at once can fail in its lazy module.
+        self.translator.embed(["warm up"])
+        admissible = in_background(self.admissible)
         self.backend = backend_factory(model=config.setting("plan", "model", model), **(backend_options or {}))
+        admissible()
         self.operators = plugins.registry().things["relation_operators"]
 
     def admissible(self) -> AdmissibleSteps | None:

@@ -5,7 +5,6 @@ of the steps, so RobotHow's 47,523 actions are embedded once per machine, not on
 """
 
 import hashlib
-import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -13,8 +12,6 @@ from functools import lru_cache
 import numpy as np
 
 from plan_kg import config, plugins
-
-log = logging.getLogger("plan_kg")
 
 DEFAULT_TRANSLATOR = "sentence-transformers"
 
@@ -41,9 +38,27 @@ class SentenceTransformerTranslator:
         self.batch_size = batch_size
 
     def embed(self, texts: Sequence[str], progress: bool = False) -> np.ndarray:
+        if not progress or not texts:
+            return self._encode(list(texts))
+        from tqdm import tqdm
+
+        # Shortest first, in chunks, so that one bar counts steps (not the library's batches) and every batch
+        # holds texts of about the same length, as the library sorts them within one call.
+        order = np.argsort([len(text) for text in texts], kind="stable")
+        chunk, parts = 16 * self.batch_size, []
+        with tqdm(total=len(texts), desc="plan-kg: embedding the admissible steps (once)", unit=" steps") as bar:
+            for start in range(0, len(texts), chunk):
+                parts.append(self._encode([texts[i] for i in order[start : start + chunk]]))
+                bar.update(len(parts[-1]))
+        by_length = np.concatenate(parts)
+        vectors = np.empty_like(by_length)
+        vectors[order] = by_length
+        return vectors
+
+    def _encode(self, texts: list[str]) -> np.ndarray:
         vectors = self.model.encode(
-            list(texts), batch_size=self.batch_size, normalize_embeddings=True,
-            convert_to_numpy=True, show_progress_bar=progress,
+            texts, batch_size=self.batch_size, normalize_embeddings=True, convert_to_numpy=True,
+            show_progress_bar=False,
         )
         return vectors.astype(np.float32)
 
@@ -82,8 +97,6 @@ class AdmissibleSteps:
             if vectors.shape[0] == len(self.steps):
                 return vectors
         many = len(self.steps) > 2000
-        if many:
-            log.info("embedding %d admissible steps once; cached for later runs", len(self.steps))
         # RobotHow writes objects as living_room; the model reads words.
         vectors = self.translator.embed([step.replace("_", " ") for step in self.steps], progress=many)
         temporary = path.with_suffix(".tmp.npy")

@@ -287,3 +287,27 @@ def test_domain_from_a_path_and_bad_files(tmp_path):
         load_domain(str(tmp_path / "missing.json"))
     with pytest.raises(PlanKGError, match=r"unknown domain 'nowhere'; choose from: open, robothow, wikihow"):
         load_domain("nowhere")
+
+
+@pytest.mark.shared_data
+def test_packaged_tagger_agrees_with_nltks_own_model_on_task_titles(shared):
+    """The packaged model is Honnibal's tagger as textblob-aptagger trained it, not NLTK's own copy: measure
+    how far apart they are on the planner's input (the task as an imperative), where NLTK's model is present."""
+    from nltk.tag.perceptron import PerceptronTagger
+    from nltk.tokenize import wordpunct_tokenize
+
+    from plan_kg.datasets import Dataset
+
+    nltk_model = PerceptronTagger(load=False)
+    nltk_model.load_from_json(lang="eng", loc=str(shared / "nltk_data" / "taggers" / "averaged_perceptron_tagger_eng"))
+    agreement = {}
+    for name in ("robothow", "wikihow"):
+        same = total = 0
+        for example in Dataset(name, shared / name).tasks():
+            words = [w for w in wordpunct_tokenize(example.task.lower()) if any(ch.isalnum() for ch in w)]
+            ours, theirs = parsing.tag(words), nltk_model.tag(["you", *words])[1:]
+            same += sum(a == b for a, b in zip(ours, theirs, strict=True))
+            total += len(words)
+        agreement[name] = same / total
+    # Measured when the tagger changed: 84.6 % of RobotHow's title tokens, 97.0 % of WikiHow's.
+    assert agreement["robothow"] > 0.84 and agreement["wikihow"] > 0.96, agreement

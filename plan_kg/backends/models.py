@@ -1,7 +1,7 @@
 """Where a model name points: the packaged-model aliases, GGUF files converted once, hub names and local paths.
 
-transformers reads a GGUF file by de-quantizing every tensor, which takes about a minute for Gemma 3 270M on
-a small machine; the de-quantized copy saved as safetensors under ``cache_dir("models")`` reloads in seconds.
+transformers reads a GGUF file by de-quantizing every tensor; the de-quantized copy saved as safetensors under
+``cache_dir("models")`` reloads in seconds. The conversion runs once, through ``gguf_reader``'s bulk reader.
 """
 
 import hashlib
@@ -71,10 +71,13 @@ def convert_gguf(gguf: Path, target: Path, label: str) -> None:
     import torch
     from transformers import AutoModelForCausalLM, AutoTokenizer
 
-    print(f"plan-kg: converting {label} from GGUF (about a minute, once); cached in {target}", file=sys.stderr)
+    from plan_kg.backends.gguf_reader import fast_gguf_reading
+
+    print(f"plan-kg: converting {label} from GGUF (once); cached in {target}", file=sys.stderr)
     try:
-        tokenizer = AutoTokenizer.from_pretrained(str(gguf.parent), gguf_file=gguf.name)
-        model = AutoModelForCausalLM.from_pretrained(str(gguf.parent), gguf_file=gguf.name, dtype=torch.float32)
+        with fast_gguf_reading():
+            tokenizer = AutoTokenizer.from_pretrained(str(gguf.parent), gguf_file=gguf.name)
+            model = AutoModelForCausalLM.from_pretrained(str(gguf.parent), gguf_file=gguf.name, dtype=torch.float32)
     except (OSError, ValueError) as error:
         raise PlanKGError(f"cannot convert {gguf.name}: {error}") from None
     quantizer = getattr(model, "hf_quantizer", None)

@@ -1,0 +1,96 @@
+"""Wall time of ``plan-kg plan "Watch TV"``: first runs on a fresh home and warm runs, before and after a change.
+
+    python benchmarks/first_run.py --before ff2bd99 [--runs 3] [--json]
+
+Each variant is a checkout (``--before REV`` is checked out into a temporary git worktree; "after" is this
+one) run as a child process with the same Python. A first run gets a new ``PLAN_KG_HOME`` and no
+``PLAN_KG_CACHE``, so it converts the model and embeds the admissible actions; warm runs reuse the home of
+the last first run. The variants take turns, so the load of a shared machine falls on both alike. Reports
+the median wall time of each, the planner's own time (``timings.total``) and their ratio, with load averages.
+"""
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# Checkouts from before the packaged tagger need NLTK's data; later ones ignore it.
+NLTK_DATA = ROOT.parent / "shared" / "data" / "nltk_data"
+
+
+def run_plan(checkout: Path, home: Path) -> tuple[float, float]:
+    env = {k: v for k, v in os.environ.items() if k not in ("PLAN_KG_CACHE", "PYTHONPATH")}
+    env.update(PLAN_KG_HOME=str(home), PYTHONPATH=str(checkout), NLTK_DATA=str(NLTK_DATA), HF_HUB_OFFLINE="1")
+    started = time.perf_counter()
+    done = subprocess.run(
+        [sys.executable, "-m", "plan_kg", "plan", "Watch TV", "--json"],
+        cwd=checkout, env=env, capture_output=True, text=True, timeout=1800,
+    )
+    wall = time.perf_counter() - started
+    if done.returncode != 0:
+        raise SystemExit(f"{checkout}: plan-kg failed: {done.stderr.strip().splitlines()[-1:]}")
+    return wall, json.loads(done.stdout)["timings"]["total"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--before", required=True, help="the git revision to compare against")
+    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+
+    scratch = Path(tempfile.mkdtemp(prefix="plan-kg-first-run-"))
+    before = scratch / "before"
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(before), args.before], check=True)
+    variants = {"before": before, "after": ROOT}
+    runs: dict[str, dict[str, list[float]]] = {name: {"first": [], "warm": [], "planning": []} for name in variants}
+    load = [os.getloadavg()[0]]
+    try:
+        homes = {}
+        for turn in range(args.runs):
+            for name, checkout in variants.items():
+                homes[name] = scratch / f"home-{name}-{turn}"
+                wall, _ = run_plan(checkout, homes[name])
+                runs[name]["first"].append(wall)
+                print(f"{name} first run {turn + 1}: {wall:.1f} s (load {os.getloadavg()[0]:.1f})", file=sys.stderr)
+        for turn in range(args.runs):
+            for name, checkout in variants.items():
+                wall, planning = run_plan(checkout, homes[name])
+                runs[name]["warm"].append(wall)
+                runs[name]["planning"].append(planning)
+                print(f"{name} warm run {turn + 1}: {wall:.1f} s, planning {planning:.1f} s", file=sys.stderr)
+        load.append(os.getloadavg()[0])
+    finally:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before)], check=False)
+
+    report = {
+        name: {
+            "first_run_s": statistics.median(r["first"]),
+            "warm_run_s": statistics.median(r["warm"]),
+            "warm_planning_s": statistics.median(r["planning"]),
+            "warm_over_planning": statistics.median(w / p for w, p in zip(r["warm"], r["planning"], strict=True)),
+            "runs": r,
+        }
+        for name, r in runs.items()
+    }
+    report["load_average_start_end"] = load
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return
+    print("| variant | first run (s) | warm run (s) | warm planning (s) | warm / planning |")
+    print("|---|---|---|---|---|")
+    for name in variants:
+        r = report[name]
+        print(f"| {name} | {r['first_run_s']:.1f} | {r['warm_run_s']:.1f} | {r['warm_planning_s']:.1f} "
+              f"| {r['warm_over_planning']:.2f} |")
+    print(f"medians of {args.runs}; load average {load[0]:.1f} at the start, {load[1]:.1f} at the end")
+
+
+if __name__ == "__main__":
+    main()
