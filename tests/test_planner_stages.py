@@ -298,8 +298,12 @@ def test_packaged_tagger_agrees_with_nltks_own_model_on_task_titles(shared):
 
     from plan_kg.datasets import Dataset
 
+    folder = shared / "nltk_data" / "taggers" / "averaged_perceptron_tagger_eng"
+    model = {part: json.loads((folder / f"averaged_perceptron_tagger_eng.{part}.json").read_text())
+             for part in ("weights", "tagdict", "classes")}
     nltk_model = PerceptronTagger(load=False)
-    nltk_model.load_from_json(lang="eng", loc=str(shared / "nltk_data" / "taggers" / "averaged_perceptron_tagger_eng"))
+    nltk_model.model.weights, nltk_model.tagdict = model["weights"], model["tagdict"]
+    nltk_model.classes = nltk_model.model.classes = set(model["classes"])
     agreement = {}
     for name in ("robothow", "wikihow"):
         same = total = 0
