@@ -1,12 +1,13 @@
 """Wall time of ``plan-kg plan "Watch TV"``: first runs on a fresh home and warm runs, before and after a change.
 
-    python benchmarks/first_run.py --before ff2bd99 [--runs 3] [--json]
+    python benchmarks/first_run.py --before ff2bd99 [--after REV] [--runs 3] [--json]
 
-Each variant is a checkout (``--before REV`` is checked out into a temporary git worktree; "after" is this
-one) run as a child process with the same Python. A first run gets a new ``PLAN_KG_HOME`` and no
-``PLAN_KG_CACHE``, so it converts the model and embeds the admissible actions; warm runs reuse the home of
-the last first run. The variants take turns, so the load of a shared machine falls on both alike. Reports
-the median wall time of each, the planner's own time (``timings.total``) and their ratio, with load averages.
+Each variant is a checkout (a revision is checked out into a temporary git worktree; "after" is this
+checkout unless ``--after`` names a revision) run as a child process with the same Python. A first run gets
+a new ``PLAN_KG_HOME`` and no ``PLAN_KG_CACHE``, so it converts the model and embeds the admissible actions;
+warm runs reuse the home of the last first run. The variants take turns, so the load of a shared machine
+falls on both alike. Reports the median wall time of each, the planner's own time (``timings.total``) and
+their ratio, with load averages.
 """
 
 import argparse
@@ -41,14 +42,18 @@ def run_plan(checkout: Path, home: Path) -> tuple[float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--before", required=True, help="the git revision to compare against")
+    parser.add_argument("--after", help="the git revision to measure (default: this checkout as it is)")
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
     scratch = Path(tempfile.mkdtemp(prefix="plan-kg-first-run-"))
-    before = scratch / "before"
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(before), args.before], check=True)
-    variants = {"before": before, "after": ROOT}
+    variants = {"before": scratch / "before", "after": scratch / "after" if args.after else ROOT}
+    revisions = {"before": args.before, "after": args.after}
+    for name, revision in revisions.items():
+        if revision:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(variants[name]), revision],
+                           check=True)
     runs: dict[str, dict[str, list[float]]] = {name: {"first": [], "warm": [], "planning": []} for name in variants}
     load = [os.getloadavg()[0]]
     try:
@@ -67,7 +72,9 @@ def main() -> None:
                 print(f"{name} warm run {turn + 1}: {wall:.1f} s, planning {planning:.1f} s", file=sys.stderr)
         load.append(os.getloadavg()[0])
     finally:
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before)], check=False)
+        for name, revision in revisions.items():
+            if revision:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(variants[name])])
 
     report = {
         name: {
