@@ -29,7 +29,7 @@ VARIANTS = {
     "the scene as it is": {"defaults": False, "add": False, "presume": False},
     "+ switchables off, openables closed": {"add": False, "presume": False},
     "+ missing objects added": {"presume": False},
-    "+ presumed states and placements (the definition)": {},
+    "+ presumed states (the definition)": {},
 }
 
 

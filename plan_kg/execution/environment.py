@@ -9,11 +9,9 @@ The definition, the same for every planner (docs/execution.md has the figures be
    program has open when it first uses the object (it opens the fridge, then finds the milk), else where
    VirtualHome's ``object_script_placing.json`` puts it (on a surface, or in a container that does not
    open), in that place's room;
-4. the states and placements the reference program presumes: an object it switches off before it switches
-   it on starts on, one it closes before opening starts open, one it plugs in first starts plugged out (and
-   the other way round), clothes it
-   takes off before putting on start worn, anything it puts back, drinks from or pours before grabbing
-   starts in the character's hand.
+4. the states the reference program presumes: an object it switches off before it switches it on starts
+   on, one it closes before opening starts open, one it plugs in first starts plugged out (and the other
+   way round); clothes it takes off before putting on start worn.
 
 A plan that names an object the environment lacks fails on grounding, as it would on a real robot.
 """
@@ -29,9 +27,6 @@ _PRESUMED_STATES = {"SWITCHOFF": ("ON", "OFF"), "SWITCHON": ("OFF", "ON"), "CLOS
                     "PLUGIN": ("PLUGGED_OUT", "PLUGGED_IN")}
 _UNDONE_BY = {"SWITCHOFF": "SWITCHON", "SWITCHON": "SWITCHOFF", "CLOSE": "OPEN", "OPEN": "CLOSE",
               "PLUGOUT": "PLUGIN", "PLUGIN": "PLUGOUT"}
-_HELD_BY = {"PUTOBJBACK", "DRINK", "POUR", "PUTBACK", "PUTIN"}
-_PAIRS = {"ON": "OFF", "OFF": "ON", "OPEN": "CLOSED", "CLOSED": "OPEN", "PLUGGED_IN": "PLUGGED_OUT",
-          "PLUGGED_OUT": "PLUGGED_IN"}
 
 
 def _equivalence() -> dict[str, list[str]]:
@@ -47,6 +42,7 @@ class Environment:
     added: list[str] = field(default_factory=list)
     presumed: list[str] = field(default_factory=list)
     _classes: set[str] = field(default_factory=set, repr=False)
+    _resolved: dict[str, str | None] = field(default_factory=dict, repr=False)
     _simulator_graph: object = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -58,6 +54,11 @@ class Environment:
         Tried in turn: the name itself; a class the equivalences list for it (``computer`` -> ``cpu_case``);
         the name an equivalence lists it under (``tv`` is listed under ``television``); the name without
         underscores or a plural ``s``."""
+        if name not in self._resolved:
+            self._resolved[name] = self._resolve(name)
+        return self._resolved[name]
+
+    def _resolve(self, name: str) -> str | None:
         equivalence = _equivalence()
         for candidate in dict.fromkeys([name, name.replace("_", ""), name.removesuffix("s")]):
             if candidate in self._classes or set(equivalence.get(candidate, [])) & self._classes:
@@ -121,6 +122,7 @@ def _add_missing(environment: Environment, lines: list[ScriptStep]) -> None:
             if _add_object(graph, name, container):
                 environment.added.append(name)
                 environment._classes.add(name)
+                environment._resolved.clear()  # a name that grounded nowhere may ground now
 
 
 def _instances(environment: Environment, name: str) -> list[dict]:
@@ -202,13 +204,13 @@ def _insert(graph: dict, name: str, properties: list[str], destination: int, roo
 
 
 def _presume(environment: Environment, lines: list[ScriptStep]) -> None:
-    """Set the states and placements the program presumes, on the first instance of each object (the one the
-    simulator binds first), from what the program does to that object first."""
+    """Set the states the program presumes, on the first instance of each object (the one the simulator binds
+    first), from what the program does to that object first."""
     graph = environment.graph
     seen: dict[str, set[str]] = {}
     character = next(node for node in graph["nodes"] if node["class_name"] == "character")
     for script_step in lines:
-        for position, name in enumerate(script_step.objects):
+        for name in script_step.objects:
             done = seen.setdefault(name, set())
             action = script_step.action
             nodes = _instances(environment, name)
@@ -223,10 +225,5 @@ def _presume(environment: Environment, lines: list[ScriptStep]) -> None:
             elif action == "PUTOFF" and not done & {"PUTON", "PUTOFF"}:
                 graph["edges"].append({"from_id": node["id"], "relation_type": "ON", "to_id": character["id"]})
                 environment.presumed.append(f"{name} worn")
-            elif action in _HELD_BY and position == 0 and not done & {"GRAB", "PUTOBJBACK", "PUTBACK", "PUTIN"}:
-                graph["edges"] += [{"from_id": character["id"], "relation_type": "HOLDS_RH", "to_id": node["id"]},
-                                   {"from_id": character["id"], "relation_type": "CLOSE", "to_id": node["id"]},
-                                   {"from_id": node["id"], "relation_type": "CLOSE", "to_id": character["id"]}]
-                environment.presumed.append(f"{name} in hand")
             done.add(action)
 
