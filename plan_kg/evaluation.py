@@ -366,6 +366,9 @@ LEGEND = {
     "executable": "share of plans that run to the end in VirtualHome's evolving graph (docs/execution.md)",
     "executed_steps": "share of a plan's steps run before its first failure in the simulator",
     "lcs": "longest common subsequence with the reference, in steps, over the longer plan",
+    "conversion_failure": "share of plans whose first failure is a step no VirtualHome script line reads",
+    "grounding_failure": "share of plans whose first failure names an object the task's environment lacks",
+    "precondition_failure": "share of plans whose first failure is a precondition the simulator refuses",
 }
 
 

@@ -6,7 +6,7 @@ import pytest
 
 from plan_kg import plugins
 from plan_kg.execution import ConversionError, execute, prepare, to_script
-from plan_kg.execution.metrics import executable, executed_steps, lcs
+from plan_kg.execution.metrics import METRICS, executable, executed_steps, lcs
 from plan_kg.hookspecs import hookimpl
 
 # Human programs from the RobotHow tasks of the PLAN release (VirtualHome programs).
@@ -105,6 +105,10 @@ def test_metrics():
     bad = ["walk to home office", "fly away"]
     assert executable([WRITE_AN_EMAIL, bad, []], [WRITE_AN_EMAIL] * 3) == [1.0, 0.0, 0.0]
     assert executed_steps([WRITE_AN_EMAIL, bad, []], [WRITE_AN_EMAIL] * 3) == [1.0, 0.5, 0.0]
+    plans = [WRITE_AN_EMAIL, bad, ["walk to home office", "grab unicorn"], ENJOY_VIEW, []]
+    kinds = {name: METRICS[f"{name}_failure"](plans, [WRITE_AN_EMAIL] * 5)
+             for name in ("conversion", "grounding", "precondition")}
+    assert kinds == {"conversion": [0, 1, 0, 0, 0], "grounding": [0, 0, 1, 0, 0], "precondition": [0, 0, 0, 1, 0]}
     # LCS over the longer plan; "go to" and "walk to" are the same script line.
     assert lcs([["go to home office", "find computer"]], [["Walk to home office", "Find chair", "Find computer"]]) \
         == [pytest.approx(2 / 3)]

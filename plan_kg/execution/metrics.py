@@ -4,6 +4,9 @@ task's reference program, ``plan_kg.execution.environment``):
 - ``executable``: 1 if every step of the plan runs, else 0 (an empty plan does nothing: 0); its mean is the
   share of plans that run to the end (Huang et al. 2022's "executability").
 - ``executed_steps``: the share of the plan's steps run before the first failure (0 for an empty plan).
+- ``conversion_failure``, ``grounding_failure``, ``precondition_failure``: 1 if the plan's first failure is
+  of that kind (a step no script line reads; an object the environment lacks; a precondition the simulator
+  refuses), else 0. With ``executable`` and the empty plans they add up to 1.
 - ``lcs``: the longest common subsequence of the plan and the reference, in steps, over the longer of the
   two (Huang et al.'s LCS); steps compare as script lines where they convert (``go to x`` = ``walk to x``),
   else as lower-case text with underscores read as spaces.
@@ -12,7 +15,7 @@ task's reference program, ``plan_kg.execution.environment``):
 from functools import lru_cache
 
 from plan_kg.execution.environment import Environment, prepare
-from plan_kg.execution.run import Execution, execute
+from plan_kg.execution.run import CONVERSION, GROUNDING, PRECONDITION, Execution, execute
 from plan_kg.execution.script import ConversionError, to_script
 
 
@@ -34,6 +37,15 @@ def executable(predictions: list[list[str]], references: list[list[str]]) -> lis
 
 def executed_steps(predictions: list[list[str]], references: list[list[str]]) -> list[float]:
     return [_run(tuple(p), tuple(r)).executed_share for p, r in zip(predictions, references, strict=True)]
+
+
+def _failure(kind: str):
+    def metric(predictions: list[list[str]], references: list[list[str]]) -> list[float]:
+        failures = [_run(tuple(p), tuple(r)).failure for p, r in zip(predictions, references, strict=True)]
+        return [float(failure is not None and failure.status == kind) for failure in failures]
+
+    metric.__name__ = f"{kind}_failure"
+    return metric
 
 
 def _key(step: str) -> str:
@@ -61,4 +73,5 @@ def lcs(predictions: list[list[str]], references: list[list[str]]) -> list[float
     return scores
 
 
-METRICS = {"executable": executable, "executed_steps": executed_steps, "lcs": lcs}
+METRICS = {"executable": executable, "executed_steps": executed_steps, "lcs": lcs,
+           **{f"{kind}_failure": _failure(kind) for kind in (CONVERSION, GROUNDING, PRECONDITION)}}
