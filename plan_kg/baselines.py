@@ -12,14 +12,15 @@
 The pool never offers the task under test (nor, for a counterfactual variant, the tasks it was made from).
 """
 
-from collections import defaultdict
 from dataclasses import dataclass
 
 from plan_kg import config
 from plan_kg.datasets import ChainExemplar, Example, format_program
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import GenerationOptions
-from plan_kg.steps import MAX_NEW_TOKENS, build_prompt, write_plan
+from plan_kg.retrieval import Pool
+from plan_kg.selection import MAX_NEW_TOKENS, build_prompt
+from plan_kg.steps import write_plan
 from plan_kg.translate import AdmissibleSteps
 
 
@@ -38,34 +39,6 @@ class LLMaPSettings:
     @classmethod
     def resolve(cls) -> "LLMaPSettings":
         return cls(**{name: config.setting("llmap", name, None, value) for name, value in vars(cls()).items()})
-
-
-class Pool:
-    """Human programs by task, with task embeddings for retrieval."""
-
-    def __init__(self, programs: list[Example], translator):
-        self.programs: dict[str, list[Example]] = defaultdict(list)
-        for program in programs:
-            self.programs[program.task].append(program)
-        self.tasks = list(self.programs)
-        self.translator = translator
-        self.vectors = translator.embed(self.tasks)
-
-    def nearest(self, example: Example, k: int = 1) -> list[Example]:
-        """The first program of each of the ``k`` tasks most similar to ``example.task``, never its own."""
-        excluded = {task.lower() for task in example.source_tasks}
-        scores = self.vectors @ self.translator.embed([example.task])[0]
-        ranked = [i for i in scores.argsort()[::-1] if self.tasks[i].lower() not in excluded]
-        return [self.programs[self.tasks[i]][0] for i in ranked[:k]]
-
-    def second_human(self, example: Example) -> list[str] | None:
-        """A human program of the same task that differs from the reference, if the pool has one."""
-        if example.sources:  # a counterfactual variant has one reference only
-            return None
-        for program in self.programs.get(example.task, []):
-            if program.steps != example.steps:
-                return program.steps
-        return None
 
 
 def vanilla(example: Example, backend, admissible: AdmissibleSteps, *, done="Done", seed=0, **limits) -> dict:

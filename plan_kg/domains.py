@@ -1,16 +1,20 @@
-"""Admissible-step domains: the set every plan step is translated into, and a one-shot exemplar.
+"""Admissible-step domains: the set every plan step is translated into, an exemplar pool, a one-shot exemplar.
 
-The exemplars are written by hand for plan-kg (not taken from any evaluation task), in the prompt format
-of ``plan_kg.steps``: a task, its knowledge hints, its numbered steps.
+The pool holds human programs the planner retrieves from (RobotHow's ships with the package, see
+``plan_kg/data/ATTRIBUTION.md``; WikiHow's is the ``tasks.json`` beside its steps file). The one-shot
+exemplars are written by hand for plan-kg (not taken from any evaluation task), in the prompt format of
+``plan_kg.steps``: a task, its knowledge hints, its numbered steps; the paper preset uses them.
 """
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib.resources import files
 from pathlib import Path
 
 from plan_kg import config, plugins
+from plan_kg.datasets import Example
 from plan_kg.errors import PlanKGError
+from plan_kg.retrieval import read_programs
 
 ROBOTHOW_EXEMPLAR = """Task: Brush teeth
 Hints: walk to bathroom; find toothbrush; find toothpaste
@@ -39,6 +43,8 @@ class Domain:
     steps: tuple[str, ...] | None  # None: an open domain, steps are kept as generated
     exemplar: str = ROBOTHOW_EXEMPLAR
     done: str = "Done"  # the step that ends a plan
+    # Human programs to retrieve exemplars from; left out of the hash, which keys the embedded step set.
+    programs: tuple[Example, ...] = field(default=(), compare=False, repr=False)
 
 
 def read_steps(path: str | Path) -> list[str]:
@@ -70,7 +76,8 @@ def read_steps(path: str | Path) -> list[str]:
 
 def robothow(steps_file=None) -> Domain:
     source = steps_file or files("plan_kg") / "data" / "robothow-actions.json"
-    return Domain("robothow", tuple(read_steps(source)))
+    programs = read_programs(files("plan_kg") / "data" / "robothow-programs.json.gz")
+    return Domain("robothow", tuple(read_steps(source)), programs=programs)
 
 
 def wikihow(steps_file=None) -> Domain:
@@ -80,7 +87,11 @@ def wikihow(steps_file=None) -> Domain:
             "the wikihow domain needs its steps file: --steps-file PATH (such as wikihow/steps.json of the "
             "PLAN release) or wikihow_steps under [domains] in config.toml"
         )
-    return Domain("wikihow", tuple(read_steps(steps_file)), WIKIHOW_EXEMPLAR)
+    # The release keeps its programs beside the steps: tasks.json (and programs.json where there is one).
+    folder = Path(steps_file).parent
+    pool = next((folder / name for name in ("programs.json", "tasks.json") if (folder / name).exists()), None)
+    programs = read_programs(pool) if pool else ()
+    return Domain("wikihow", tuple(read_steps(steps_file)), WIKIHOW_EXEMPLAR, programs=programs)
 
 
 def open_domain(steps_file=None) -> Domain:

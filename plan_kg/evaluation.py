@@ -6,13 +6,13 @@ with ``run.json`` naming the dataset and setting. A rerun into the same folder s
 and retries what failed; an error on one task is recorded and the run goes on.
 """
 
-import copy
 import csv
+import inspect
 import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from plan_kg import config, plugins, workers
@@ -20,11 +20,15 @@ from plan_kg.datasets import SETTINGS, Dataset, Example
 from plan_kg.errors import PlanKGError
 from plan_kg.metrics import NAMES as METRICS
 
-PLANNERS = ("plan", "llmap", "vanilla", "chain", "nearest-task", "second-human", "reference")
+PLANNERS = ("plan", "plan-paper", "llmap", "vanilla", "chain", "nearest-task", "second-human", "reference")
 ABLATIONS = {
     "no-adaption": {"adaption": False},
     "no-symbolic": {"symbolic": False},
     "no-knowledge-translation": {"knowledge_translation": False},
+    "no-knowledge": {"knowledge": False},
+    "generate": {"selector": "generate"},
+    "no-length-stop": {"length_stop": False},
+    "no-repeat-penalty": {"repeat_penalty": 0.0},
 }
 _NO_LM = {"nearest-task", "second-human", "reference"}
 CHAIN_EXEMPLARS = 1  # the most similar shipped exemplar; [baselines] chain_exemplars in config.toml
@@ -93,7 +97,7 @@ class Planners:
         return self._translator
 
     def pool(self):
-        from plan_kg.baselines import Pool
+        from plan_kg.retrieval import Pool
 
         if self._pool is None:
             self._pool = Pool(self.dataset.programs(), self.translator())
@@ -134,6 +138,7 @@ class Planners:
 
     def _build(self, name: str) -> Callable[[Example], dict]:
         from plan_kg import baselines
+        from plan_kg.planner import PRESETS
 
         if name == "nearest-task":
             return lambda example: baselines.nearest_task(example, self.pool())
@@ -144,12 +149,20 @@ class Planners:
         base = self.base()
         seed, done = self.options.seed, base.domain.done
         limits = {"max_steps": base.settings.max_steps, "threshold": base.settings.threshold}
+        if name == "plan-paper":
+            # The paper's method as the earlier tables ran it: the nearest other task's program as the one
+            # exemplar (LLMaP's), free generation translated to the nearest admissible step.
+            paper = base.with_settings(**PRESETS["paper"])
+            return lambda example: _plan_result(paper.plan(example.task, exemplar=self.exemplar(example)))
         if name.startswith("plan"):
-            planner = base
-            if name != "plan":
-                planner = copy.copy(base)  # shares the loaded backend, store and translator
-                planner.settings = replace(base.settings, **ABLATIONS[name[len("plan-"):]])
-            return lambda example: _plan_result(planner.plan(example.task, exemplar=self.exemplar(example)))
+            planner = base if name == "plan" else base.with_settings(**ABLATIONS[name[len("plan-"):]])
+
+            def run_plan(example: Example) -> dict:
+                # The pool without the task under test, most similar last, as the planner retrieves.
+                programs = self.pool().nearest(example, planner.settings.retrieve)[::-1]
+                return _plan_result(planner.plan(example.task, programs=programs))
+
+            return run_plan
         admissible = base.admissible()
         if name == "vanilla":
             return lambda example: baselines.vanilla(example, base.backend, admissible, done=done, seed=seed, **limits)
@@ -261,7 +274,7 @@ def _check_metrics(metrics: dict) -> None:
     # A missing package or model should stop the run at once, not fail every task.
     for name, metric in metrics.items():
         try:
-            metric([["walk to kitchen"]], [["walk to kitchen"]])
+            call(metric, [["walk to kitchen"]], [["walk to kitchen"]], ["Cook"])
         except Exception as error:
             raise PlanKGError(f"metric {name!r} cannot run: {type(error).__name__}: {error}") from None
 
@@ -290,12 +303,12 @@ def _score(records: list[dict], metrics: dict) -> bool:
         if not rows:
             continue
         try:
-            values = metric([r["steps"] for r in rows], [r["reference"] for r in rows])
+            values = call(metric, [r["steps"] for r in rows], [r["reference"] for r in rows], [r["task"] for r in rows])
         except Exception:  # find the plan that breaks it: score one by one, record that one's error
             values = []
             for row in rows:
                 try:
-                    values.append(metric([row["steps"]], [row["reference"]])[0])
+                    values.append(call(metric, [row["steps"]], [row["reference"]], [row["task"]])[0])
                 except Exception as error:
                     values.append(None)
                     row["error"] = f"metric {name}: {type(error).__name__}: {error}"
@@ -304,6 +317,13 @@ def _score(records: list[dict], metrics: dict) -> bool:
                 row["metrics"][name] = value
         changed = True
     return changed
+
+
+def call(metric, predictions, references, tasks):
+    """A metric's scores; one that takes ``tasks`` (the paper-format metrics score "Task: X. ...") gets them."""
+    if "tasks" in inspect.signature(metric).parameters:
+        return metric(predictions, references, tasks=tasks)
+    return metric(predictions, references)
 
 
 def _rewrite(path: Path, records: dict) -> None:
@@ -369,6 +389,8 @@ LEGEND = {
     "conversion_failure": "share of plans whose first failure is a step no VirtualHome script line reads",
     "grounding_failure": "share of plans whose first failure names an object the task's environment lacks",
     "precondition_failure": "share of plans whose first failure is a precondition the simulator refuses",
+    "sbleu_paper": "S-BLEU as PLAN's code scores it: nltk unsmoothed on \"Task: X. Step 1: A.Step 2: B.\"",
+    "rouge1_paper": "ROUGE-1 F of the rouge package on the same paper-format strings",
 }
 
 

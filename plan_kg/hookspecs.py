@@ -55,5 +55,10 @@ def register_scenes(register: Register) -> None:
 
 
 @hookspec
+def register_step_selectors(register: Register) -> None:
+    """Register step selectors: ``register(name, factory)``; ``factory(**settings)`` returns a StepSelector."""
+
+
+@hookspec
 def register_commands(register: Register) -> None:
     """Register CLI commands: ``register(name, command)``; a function becomes a command, a ``typer.Typer`` a group."""

@@ -3,21 +3,31 @@
 1. entities (``parsing``) mapped to concepts and expanded into a subgraph by the store;
 2. edge-wise adaption (``knowledge``) and symbolic structuring (``symbolic``) into P_G, translated into
    admissible steps P^_G (``translate``);
-3-5. the step loop (``steps``): prompt aggregation, generation, admissible translation, the stop rule.
+3-5. the step loop (``steps``): prompt aggregation, the choice of each step by a step selector
+   (``selection``), the stop rule.
+
+The default configuration retrieves the ``retrieve`` most similar programs of the domain's pool as the
+exemplars (``retrieval``) and lets the model choose each step among a shortlist of admissible steps
+(selector ``score``); ``preset="paper"`` is the paper's method as first implemented here: the domain's
+hand-written exemplar, free generation translated to the nearest admissible step (selector ``generate``).
 """
 
+import copy
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from functools import lru_cache
 
 from plan_kg import config, parsing, plugins
+from plan_kg.datasets import Example
 from plan_kg.domains import Domain, load_domain
 from plan_kg.errors import PlanKGError
 from plan_kg.kg import open_store
 from plan_kg.kg.conceptnet import HOUSEHOLD_RELATIONS
 from plan_kg.knowledge import RETRIEVAL_WIDTH, adapt, by_weight, concept_budget, select
+from plan_kg.retrieval import Pool
+from plan_kg.selection import programs_prompt
 from plan_kg.steps import write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import DEFAULT_TRANSLATOR, AdmissibleSteps, load_translator
@@ -37,18 +47,36 @@ class Settings:
     adaption: bool = True
     symbolic: bool = True
     knowledge_translation: bool = True
+    # Beyond the paper (docs/results.md measures each):
+    knowledge: bool = True  # the knowledge prompt at all (hints in the prompt and among the candidates)
+    selector: str = "score"  # a step selector plugin: score (choose among admissible steps) or generate
+    retrieve: int = 3  # programs retrieved from the domain's pool as exemplars; 0: its hand-written one
+    repeat_penalty: float = 1.0  # score: subtracted once per earlier use of a step
+    length_stop: bool = True  # score: stop at the median length of the retrieved programs
+    width: int = 8  # score: candidates scored in full each step (the likeliest first words)
 
     @classmethod
-    def resolve(cls, **given) -> "Settings":
+    def resolve(cls, preset: str | None = None, **given) -> "Settings":
         unknown = set(given) - {f.name for f in fields(cls)}
         if unknown:
             raise TypeError(f"unknown planner settings: {', '.join(sorted(unknown))}")
+        preset = config.setting("plan", "preset", preset)
+        if preset is not None and preset not in PRESETS:
+            raise PlanKGError(f"unknown preset {preset!r}; choose from: {', '.join(PRESETS)}")
+        # Given options win, then the preset, then config.toml, then the defaults.
+        given = {**PRESETS.get(preset, {}), **{k: v for k, v in given.items() if v is not None}}
         settings = cls(**{f.name: config.setting("plan", f.name, given.get(f.name), f.default) for f in fields(cls)})
         if not 1 <= settings.hops <= 3:
             raise PlanKGError("hops must be 1, 2 or 3")
         if settings.max_steps < 1 or settings.top_k < 1 or settings.concept_ratio < 1:
             raise PlanKGError("max_steps, top_k and concept_ratio must be at least 1")
+        if settings.retrieve < 0:
+            raise PlanKGError("retrieve must be 0 or more")
         return settings
+
+
+# The paper's PLAN as this project first implemented it (the README's earlier tables).
+PRESETS = {"paper": {"selector": "generate", "retrieve": 0}}
 
 
 @dataclass
@@ -107,9 +135,10 @@ class Planner:
         seed: int | None = 0,
         exemplar: bool = True,
         backend_options: dict | None = None,
+        preset: str | None = None,
         **settings,
     ):
-        self.settings = Settings.resolve(**settings)
+        self.settings = Settings.resolve(preset, **settings)
         self.seed = seed
         parsing.check_tagger()
         # Names are checked before any model loads, so a typo fails in a second, not after a minute.
@@ -129,15 +158,31 @@ class Planner:
         self.backend = backend_factory(model=config.setting("plan", "model", model), **(backend_options or {}))
         admissible()
         self.operators = plugins.registry().things["relation_operators"]
+        self.selector = plugins.get("step_selectors", self.settings.selector)(**asdict(self.settings))
+        self._pool = None
+
+    def with_settings(self, **changes) -> "Planner":
+        """A planner sharing this one's models and store, with some settings changed (ablations, presets)."""
+        other = copy.copy(self)
+        other.settings = replace(self.settings, **changes)
+        other.selector = plugins.get("step_selectors", other.settings.selector)(**asdict(other.settings))
+        return other
+
+    def retrieve(self, task: str, k: int) -> list[Example]:
+        """The programs of the ``k`` pool tasks most similar to ``task``, most similar last."""
+        if self._pool is None:
+            self._pool = Pool(list(self.domain.programs), self.translator)
+        return self._pool.nearest(Example("task", task, []), k, exclude_own=False)[::-1]
 
     def admissible(self) -> AdmissibleSteps | None:
         if self.domain.steps is None:
             return None
         return _admissible(self.domain, self.translator_name, self.translator_model)
 
-    def plan(self, task: str, exemplar: str | None = None) -> Plan:
-        """Plan ``task``; ``exemplar`` (a program in the prompt format) replaces the domain's one-shot example,
-        as evaluation does to give PLAN the same retrieved exemplar as LLMaP."""
+    def plan(self, task: str, exemplar: str | None = None, programs: list[Example] | None = None) -> Plan:
+        """Plan ``task``. ``programs`` (most similar last) replace the ones retrieved from the domain's pool, as
+        evaluation does to keep the task under test out; ``exemplar`` (a program in the prompt format)
+        replaces the exemplar text made from them (the paper preset: the domain's one-shot example)."""
         s = self.settings
         timings: dict[str, float] = {}
         clock = time.perf_counter()
@@ -152,7 +197,7 @@ class Planner:
         entities = parsing.entities(task)
         lap("parsing")
 
-        concepts = self.store.find_concepts(entities)
+        concepts = self.store.find_concepts(entities) if s.knowledge else {}
         seeds = list(dict.fromkeys(c for c in concepts.values() if c))
         edges = []
         if seeds:
@@ -178,12 +223,20 @@ class Planner:
             translated = list(dict.fromkeys(m.step for m in admissible.match(procedural)))
         lap("knowledge_translation")
 
+        if programs is None:
+            programs = self.retrieve(task, s.retrieve) if s.retrieve and self.domain.programs else []
+        if exemplar is None:
+            exemplar = programs_prompt(programs) if programs else self.exemplar
+        lap("exemplar_retrieval")
+
         written = write_plan(
             task,
             self.backend,
             admissible,
             translated,
-            exemplar=exemplar or self.exemplar,
+            exemplar=exemplar,
+            programs=programs,
+            selector=self.selector,
             max_steps=s.max_steps,
             threshold=s.threshold,
             seed=self.seed,
@@ -192,7 +245,7 @@ class Planner:
         timings.update(written.timings)
         timings["total"] = sum(timings.values())
         notes = []
-        if not seeds:
+        if s.knowledge and not seeds:
             notes.append("no known concept in the task: planned with the language model alone")
         trace = {
             "entities": entities,
@@ -203,6 +256,7 @@ class Planner:
             "skipped_relations": skipped,
             "procedural_prompt": procedural,
             "admissible_prompt": translated,
+            "exemplars": [p.task for p in programs],
             "steps": written.trace,
             "stop_reason": written.stop_reason,
             "settings": asdict(s),

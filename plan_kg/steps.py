@@ -1,31 +1,24 @@
-"""Stages 3 to 5: aggregate the prompt, generate the next step, translate it into an admissible step.
+"""Stages 3 to 5: aggregate the prompt, choose the next step, stop.
 
-The prompt at step i is [exemplar; task; knowledge hints; steps so far]. Each generated step is mapped to
-its nearest admissible step, and that admissible step (not the raw text) goes back into the prompt, so
-the model continues from what the domain can do. The loop stops at ``max_steps``, when the best match
-scores below ``threshold``, when the model writes the domain's final step ("Done") or nothing, or when
-the plan starts to go round in a loop: the new step would repeat the last block of steps (A, B, A, B; the
-repeat is dropped), or come a third time. A greedy model that has gone round once goes round until
-``max_steps``.
+The prompt at step i is [exemplar; task; knowledge hints; steps so far]. A step selector
+(``plan_kg.selection``) ranks admissible steps for the next line; the best one that the caller accepts goes
+back into the prompt, so the model continues from what the domain can do. The loop stops at ``max_steps``,
+when the selector says so (its best match below the threshold, nothing written, the target length), when
+the domain's final step ("Done") is chosen, or when the plan starts to go round in a loop: the new step
+would repeat the last block of steps (A, B, A, B; the repeat is dropped), or come a third time. A greedy
+model that has gone round once goes round until ``max_steps``.
 """
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from plan_kg.generation import GenerationOptions
+from plan_kg.selection import GenerateSelector, StepContext, build_prompt
 from plan_kg.translate import AdmissibleSteps
 
-MAX_NEW_TOKENS = 24  # a step is about 8 tokens; this leaves room and bounds a runaway line
+__all__ = ["Written", "build_prompt", "repeated_block", "write_plan"]
 
-
-def build_prompt(task: str, steps: list[str], knowledge: list[str], exemplar: str | None = None) -> str:
-    lines = [f"Task: {task}"]
-    if knowledge:
-        lines.append("Hints: " + "; ".join(knowledge))
-    lines += [f"Step {number}: {step}" for number, step in enumerate(steps, 1)]
-    lines.append(f"Step {len(steps) + 1}:")
-    body = "\n".join(lines)
-    return f"{exemplar}\n\n{body}" if exemplar else body
+SHORTLIST_SHOWN = 8  # candidates kept in each step's trace
 
 
 def repeated_block(steps: list[str]) -> int:
@@ -41,7 +34,7 @@ class Written:
     steps: list[str]
     trace: list[dict]
     stop_reason: str
-    timings: dict = field(default_factory=lambda: {"generation": 0.0, "step_translation": 0.0})
+    timings: dict = field(default_factory=lambda: {"selection": 0.0})
 
 
 def write_plan(
@@ -51,36 +44,43 @@ def write_plan(
     knowledge: list[str],
     *,
     exemplar: str | None = None,
+    programs: list | None = None,
+    selector=None,
     max_steps: int = 20,
     threshold: float = 0.7,
     seed: int | None = 0,
     done: str = "Done",
+    accept: Callable[[str, list[str]], bool] | None = None,
 ) -> Written:
-    """Write a plan step by step; ``admissible=None`` keeps the generated text (an open domain)."""
+    """Write a plan step by step; ``admissible=None`` keeps the generated text (an open domain).
+
+    ``selector`` defaults to the paper's (generate and translate). ``accept(step, steps)`` may refuse a
+    ranked step (an executor that cannot carry it out); the next one is taken, and the plan stops when the
+    selector's whole ranking is refused.
+    """
+    selector = selector or GenerateSelector()
+    context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed)
     written = Written([], [], "max_steps")
-    options = GenerationOptions(n=1, max_new_tokens=MAX_NEW_TOKENS, temperature=0.0, stop=("\n",), seed=seed)
     while len(written.steps) < max_steps:
         started = time.perf_counter()
-        candidate = backend.generate([build_prompt(task, written.steps, knowledge, exemplar)], options)[0][0]
-        written.timings["generation"] += time.perf_counter() - started
-        # A small model sometimes copies the whole "Hints:" line; its first hint is the step it meant.
-        text = " ".join(candidate.text.split(";")[0].split())
-        record = {"generated": text, "logprob": candidate.logprob, "step": None, "score": None}
+        choice = selector.choose(context, written.steps)
+        written.timings["selection"] += time.perf_counter() - started
+        best = choice.ranked[0] if choice.ranked else None
+        shown = [{"step": c.step, "score": c.score, **c.parts} for c in choice.ranked[:SHORTLIST_SHOWN]]
+        record = {"generated": choice.generated, "step": best.step if best else None,
+                  "score": best.score if best else None, "candidates": shown}
         written.trace.append(record)
-        if not text:
-            written.stop_reason = "empty"
+        if choice.stop or best is None:
+            written.stop_reason = choice.stop or "empty"
             break
-        step, score = text, None
-        if admissible is not None:
-            started = time.perf_counter()
-            match = admissible.match([text])[0]
-            written.timings["step_translation"] += time.perf_counter() - started
-            step, score = match.step, match.score
-        record.update(step=step, score=score)
-        if score is not None and score < threshold:
-            written.stop_reason = "below_threshold"
-            break
-        if step.lower() == done.lower() or text.lower() == done.lower():
+        if accept is not None:
+            best = next((c for c in choice.ranked if accept(c.step, written.steps)), None)
+            if best is None:
+                written.stop_reason = "refused"
+                break
+            record.update(step=best.step, score=best.score)
+        step = best.step
+        if step.lower() == done.lower() or (choice.generated or "").lower() == done.lower():
             written.stop_reason = "done"
             break
         looped = repeated_block(written.steps + [step])

@@ -111,3 +111,8 @@ class AdmissibleSteps:
         scores = cosine(self.translator.embed(texts), self.vectors)
         best = scores.argmax(axis=1)
         return [Match(self.steps[i], float(scores[row, i])) for row, i in enumerate(best)]
+
+    def nearest(self, text: str, k: int) -> list[Match]:
+        """The ``k`` admissible steps nearest to ``text``, best first (ties in step order, as ``match``)."""
+        scores = cosine(self.translator.embed([text]), self.vectors)[0]
+        return [Match(self.steps[i], float(scores[i])) for i in np.argsort(-scores, kind="stable")[:k]]

@@ -12,7 +12,7 @@ HOOKS = [name for name, fn in vars(hookspecs).items() if callable(fn) and hasatt
 
 
 def test_there_are_hooks():
-    assert len(HOOKS) == 9
+    assert len(HOOKS) == 10
 
 
 @pytest.mark.parametrize("hook", HOOKS)

@@ -27,16 +27,19 @@ def test_watch_tv_plan_is_admissible_and_grounded(planner):
     assert trace["edges"] and all(e["cosine"] >= 0.4 and e["adapted"] >= 0.6 for e in trace["edges"])
     assert trace["procedural_prompt"] and all(s in ROBOTHOW for s in trace["admissible_prompt"])
     assert any("tv" in s or "television" in s for s in trace["admissible_prompt"])
-    assert trace["stop_reason"] in {"max_steps", "below_threshold", "done", "empty", "repeat"}
-    for record in trace["steps"]:
-        assert record["generated"] is not None
+    assert trace["stop_reason"] in {"max_steps", "done", "repeat", "length"}
+    # The default selector chose every step among a shortlist it shows, best first.
+    for record in trace["steps"][: len(plan.steps)]:
+        scores = [c["score"] for c in record["candidates"]]
+        assert record["step"] == record["candidates"][0]["step"] and scores == sorted(scores, reverse=True)
+    assert trace["exemplars"] and len(trace["exemplars"]) == 3
     assert set(plan.timings) >= {
         "parsing",
         "retrieval",
         "adaption",
         "knowledge_translation",
-        "generation",
-        "step_translation",
+        "exemplar_retrieval",
+        "selection",
         "total",
     }
 

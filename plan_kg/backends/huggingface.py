@@ -4,6 +4,12 @@ A plan step is a short line generated after a prompt that grew by one line since
 backend keeps the key/value cache of the last prompt and only runs the new tokens, stops each sample at the
 first stop string, and draws the n samples of a step as one batch. The decoding loop is written out here
 (rather than ``model.generate``) because that is what lets the prompt's cache outlive a call.
+
+``score`` gives the log-probability of each of several continuations after a prompt: the continuations run
+as one batch on the prompt's cache, and the output layer is applied only where a token is predicted. Gemma's
+output layer has 262k rows (more multiply-adds than the rest of the model), so given a ``vocabulary`` it
+computes only those rows and renormalises over them: the model's distribution restricted to the words of a
+domain's steps.
 """
 
 import contextlib
@@ -82,10 +88,15 @@ class CausalLM:
         eos = self.model.generation_config.eos_token_id
         eos = eos if isinstance(eos, list) else [eos]
         self.eos = {token for token in [*eos, self.tokenizer.eos_token_id] if token is not None}
-        # The previous prompt: its token ids, its key/value cache and the logits that follow it.
+        self._body = self.model.base_model  # the layers without the output layer, whose output we choose
+        self._head = self.model.get_output_embeddings()
+        self._softcap = getattr(config, "final_logit_softcapping", None)
+        self._vocabularies: dict[tuple[str, ...], object] = {}
+        # The previous prompt: its token ids, its key/value cache and the last hidden state, which the
+        # next token's logits come from.
         self._ids: list[int] = []
         self._cache = None
-        self._logits = None
+        self._hidden = None
 
     def generate(self, prompts: Sequence[str], options: GenerationOptions) -> list[list[Candidate]]:
         return [self._generate_one(prompt, options) for prompt in prompts]
@@ -121,8 +132,72 @@ class CausalLM:
         self._ids, self._cache = [], None  # until the forward pass succeeds
         with torch.inference_mode():
             new = torch.tensor([ids[keep:]], device=self.device)
-            out = self.model(input_ids=new, use_cache=True, **{self._cache_arg: cache})
-        self._ids, self._cache, self._logits = ids, returned_cache(out), out.logits[0, -1].float()
+            out = self._body(input_ids=new, use_cache=True, **{self._cache_arg: cache})
+        self._ids, self._cache, self._hidden = ids, returned_cache(out), out.last_hidden_state[0, -1]
+
+    def _logits(self, hidden, rows=None):
+        """The output layer on ``hidden`` (..., d), for all words or only the word ids ``rows``."""
+        import torch
+
+        with torch.inference_mode():
+            weight = self._head.weight if rows is None else self._head.weight[rows]
+            logits = hidden @ weight.T
+            if self._head.bias is not None:
+                logits = logits + (self._head.bias if rows is None else self._head.bias[rows])
+            if self._softcap:
+                logits = torch.tanh(logits / self._softcap) * self._softcap
+            return logits.float()
+
+    def vocabulary(self, texts: Sequence[str]):
+        """The sorted word ids of the words of ``texts`` (each alone, with and without a leading space, as written
+        and capitalised), computed once per text set: what a domain's steps are written in."""
+        import torch
+
+        key = tuple(texts)
+        if key not in self._vocabularies:
+            words = {word for text in key for word in text.split()}
+            forms = [form for word in words for cased in {word, word.capitalize()} for form in (cased, " " + cased)]
+            rows = self.tokenizer(forms, add_special_tokens=False)["input_ids"] if forms else []
+            ids = {token for row in rows for token in row} | self.eos  # score() adds the continuations' own
+            self._vocabularies[key] = torch.tensor(sorted(ids), device=self.device)
+        return self._vocabularies[key]
+
+    def score(self, prompt: str, continuations: Sequence[str], vocabulary=None, first_only=False) -> list[list[float]]:
+        """The log-probability of every token of each continuation after ``prompt``.
+
+        ``vocabulary`` (from ``vocabulary(texts)``) restricts each next-word distribution to those words (and
+        the continuations' own); without it the whole output layer is computed at each predicted position.
+        ``first_only`` scores each continuation's first token alone, from the prompt's own pass (the prompt's
+        cache is kept, so scoring some of them in full afterwards costs only their tokens).
+        """
+        import torch
+
+        rows = [self.tokenizer(text, add_special_tokens=False)["input_ids"] or [next(iter(self.eos))]
+                for text in continuations]
+        if not rows:
+            return []
+        if first_only:
+            rows = [row[:1] for row in rows]
+        width = max(len(row) for row in rows)
+        self._prefill(self._encode(prompt, width))
+        pad = self.tokenizer.pad_token_id if self.tokenizer.pad_token_id is not None else rows[0][0]
+        # Padded on the right: a causal model's real tokens never see the padding, so no mask is needed.
+        batch = torch.tensor([row + [pad] * (width - len(row)) for row in rows], device=self.device)
+        hidden = self._hidden.expand(len(rows), 1, -1)
+        if width > 1:
+            cache = copy.deepcopy(self._cache)  # the prompt's own cache stays as it is for the next step
+            cache.batch_repeat_interleave(len(rows))
+            with torch.inference_mode():
+                out = self._body(input_ids=batch[:, :-1], use_cache=True, **{self._cache_arg: cache})
+            hidden = torch.cat([hidden, out.last_hidden_state], dim=1)  # hidden[:, i] predicts batch[:, i]
+        with torch.inference_mode():
+            if vocabulary is None:
+                logprobs = torch.log_softmax(self._logits(hidden), dim=-1).gather(2, batch[:, :, None])[:, :, 0]
+            else:
+                words = torch.unique(torch.cat([vocabulary, batch.flatten()]))  # sorted
+                logprobs = torch.log_softmax(self._logits(hidden, words), dim=-1)
+                logprobs = logprobs.gather(2, torch.searchsorted(words, batch)[:, :, None])[:, :, 0]
+        return [logprobs[i, : len(row)].tolist() for i, row in enumerate(rows)]
 
     def _generate_one(self, prompt: str, options: GenerationOptions) -> list[Candidate]:
         import torch
@@ -132,7 +207,7 @@ class CausalLM:
         cache = copy.deepcopy(self._cache)  # the prompt's own cache stays as it is for the next step
         if n > 1:
             cache.batch_repeat_interleave(n)
-        logits = self._logits.expand(n, -1)
+        logits = self._logits(self._hidden).expand(n, -1)
         generator = torch.Generator(self.device).manual_seed(options.seed) if options.seed is not None else None
         tokens: list[list[int]] = [[] for _ in range(n)]
         token_logprobs: list[list[float]] = [[] for _ in range(n)]
@@ -160,8 +235,8 @@ class CausalLM:
                 next_tokens = next_tokens[still]
             alive = [alive[row] for row in still]
             with torch.inference_mode():
-                out = self.model(input_ids=next_tokens[:, None], use_cache=True, **{self._cache_arg: cache})
-            cache, logits = returned_cache(out), out.logits[:, -1].float()
+                out = self._body(input_ids=next_tokens[:, None], use_cache=True, **{self._cache_arg: cache})
+                cache, logits = returned_cache(out), self._logits(out.last_hidden_state[:, -1])
         return [finish(texts[i], starts[i], token_logprobs[i], options.stop) for i in range(n)]
 
 

@@ -28,6 +28,10 @@ def plan(
     no_knowledge_translation: bool = typer.Option(
         False, "--no-knowledge-translation", help="Ablation: P_G instead of the admissible P^_G."
     ),
+    no_knowledge: bool = typer.Option(False, "--no-knowledge", help="Ablation: no knowledge prompt at all."),
+    preset: str = typer.Option(None, help="paper: the paper's method (hand-written exemplar, generate selector)."),
+    selector: str = typer.Option(None, help="Step selector: score (default) or generate (the paper's)."),
+    retrieve: int = typer.Option(None, help="Programs retrieved from the domain's pool as exemplars (default 3)."),
     threads: int = typer.Option(None, help="CPU threads for a local backend."),
     explain: bool = typer.Option(False, "--explain", help="Show entities, edges, prompts and each step's match."),
     json_output: bool = typer.Option(False, "--json", help="Print JSON."),
@@ -47,6 +51,9 @@ def plan(
         "adaption": False if no_adaption else None,
         "symbolic": False if no_symbolic else None,
         "knowledge_translation": False if no_knowledge_translation else None,
+        "knowledge": False if no_knowledge else None,
+        "selector": selector,
+        "retrieve": retrieve,
     }
     err_console.print("Loading models and the knowledge graph ...")
     planner = Planner(
@@ -60,6 +67,7 @@ def plan(
         store_options={"db": db} if db else None,
         seed=seed,
         backend_options={"threads": threads} if threads else None,
+        preset=preset,
         **{key: value for key, value in settings.items() if value is not None},
     )
     planner.admissible()  # embeds the domain's steps on the first run (cached on disk after), with progress
@@ -100,15 +108,24 @@ def explain_plan(result) -> None:
         console.print(f"Edges with no operator: {trace['skipped_relations']}")
     console.print("[bold]P_G:[/bold] " + ("; ".join(trace["procedural_prompt"]) or "(empty)"))
     console.print("[bold]P^_G:[/bold] " + ("; ".join(trace["admissible_prompt"]) or "(empty)"))
+    console.print("[bold]Exemplars:[/bold] " + ("; ".join(trace["exemplars"]) or "the domain's hand-written one"))
     print_table(
         f"Steps (stopped: {trace['stop_reason']})",
-        ["#", "generated", "admissible step", "score"],
+        ["#", "generated", "admissible step", "score", "shortlist (score: parts)"],
         [
-            [i, s["generated"], s["step"] or "", "" if s["score"] is None else f"{s['score']:.2f}"]
+            [i, s["generated"] or "", s["step"] or "", "" if s["score"] is None else f"{s['score']:.2f}",
+             "\n".join(candidate_line(c) for c in s["candidates"])]
             for i, s in enumerate(trace["steps"], 1)
         ],
     )
     console.print("Timings: " + ", ".join(f"{name} {seconds:.2f}s" for name, seconds in result.timings.items()))
+
+
+def candidate_line(candidate: dict) -> str:
+    """"find remote_control 0.42 (program, logprob -0.58, repeat -1.00)": a candidate and why it scored so."""
+    parts = [f"{key} {value:.2f}" if isinstance(value, float) else str(value)
+             for key, value in candidate.items() if key not in ("step", "score")]
+    return f"{candidate['step']} {candidate['score']:.2f} ({', '.join(parts)})"
 
 
 def add_to(app: typer.Typer) -> None:

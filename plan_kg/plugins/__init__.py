@@ -30,6 +30,7 @@ KINDS = {
     "datasets": "register_datasets",
     "metrics": "register_metrics",
     "scenes": "register_scenes",
+    "step_selectors": "register_step_selectors",
     "commands": "register_commands",
 }
 # Singular nouns for messages such as "unknown backend 'x'".
@@ -42,6 +43,7 @@ NOUNS = {
     "datasets": "dataset",
     "metrics": "metric",
     "scenes": "scene",
+    "step_selectors": "step selector",
     "commands": "command",
 }
 

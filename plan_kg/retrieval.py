@@ -1,0 +1,64 @@
+"""The exemplar pool: human programs by task, and the programs of the tasks most similar to a new one.
+
+A domain supplies its pool (RobotHow's ships with the package; WikiHow's is the ``tasks.json`` beside its
+steps file); evaluation builds one from the dataset and never offers the task under test.
+"""
+
+import gzip
+import json
+from collections import defaultdict
+from pathlib import Path
+
+from plan_kg.datasets import Example, parse_program
+from plan_kg.errors import PlanKGError
+
+
+class Pool:
+    """Human programs by task, with task embeddings for retrieval."""
+
+    def __init__(self, programs: list[Example], translator):
+        self.programs: dict[str, list[Example]] = defaultdict(list)
+        for program in programs:
+            self.programs[program.task].append(program)
+        self.tasks = list(self.programs)
+        self.translator = translator
+        self.vectors = translator.embed(self.tasks) if self.tasks else None
+
+    def nearest(self, example: Example, k: int = 1, exclude_own: bool = True) -> list[Example]:
+        """The first program of each of the ``k`` tasks most similar to ``example.task``: never its own (nor
+        those it was made from) unless ``exclude_own`` is off, as for a user's task."""
+        if not self.tasks or k < 1:
+            return []
+        excluded = {task.lower() for task in example.source_tasks} if exclude_own else set()
+        scores = self.vectors @ self.translator.embed([example.task])[0]
+        ranked = [i for i in scores.argsort()[::-1] if self.tasks[i].lower() not in excluded]
+        return [self.programs[self.tasks[i]][0] for i in ranked[:k]]
+
+    def second_human(self, example: Example) -> list[str] | None:
+        """A human program of the same task that differs from the reference, if the pool has one."""
+        if example.sources:  # a counterfactual variant has one reference only
+            return None
+        for program in self.programs.get(example.task, []):
+            if program.steps != example.steps:
+                return program.steps
+        return None
+
+
+def read_programs(path: str | Path) -> tuple[Example, ...]:
+    """A JSON list of programs in the release format ("Task: X\\nStep 1: ..."), gzipped or not."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+        rows = json.loads(gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw)
+    except FileNotFoundError:
+        raise PlanKGError(f"programs file not found: {path}") from None
+    except (OSError, EOFError, json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise PlanKGError(f"cannot read programs file {path}: {error}") from None
+    if not isinstance(rows, list) or not all(isinstance(row, str) for row in rows):
+        raise PlanKGError(f"programs file {path} must hold a JSON list of program texts")
+    programs = []
+    for index, row in enumerate(rows):
+        task, steps = parse_program(row)
+        if task and steps:
+            programs.append(Example(f"program-{index}", task, steps))
+    return tuple(programs)

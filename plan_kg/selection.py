@@ -1,0 +1,170 @@
+"""Step selectors: how the step loop picks the next admissible step (plugins of the kind ``step_selectors``).
+
+- ``generate`` (the paper's): the model writes the next line greedily and the line is translated to its
+  nearest admissible steps; they are ranked by cosine, and the plan stops when the best is below the
+  threshold or the model writes nothing.
+- ``score``: the model chooses among a shortlist of admissible steps instead of writing free text. The
+  shortlist is the steps of the retrieved programs, the knowledge hints P^_G and the domain's "Done". The
+  ``width`` candidates whose first word the model finds likeliest after the prompt (free: the prompt's own
+  pass gives it), and "Done", are scored by their mean token log-probability (newline included, as one
+  batch on the prompt's key/value cache, the output layer restricted to the domain's words), less
+  ``repeat_penalty`` for each time the plan already holds the step; the rest rank after them. The plan
+  stops when "Done" wins, or at the median length of the retrieved programs (``length_stop``). Without
+  retrieved programs (a domain with no pool) there is nothing to choose among, and it writes the step as
+  ``generate`` does.
+
+A selector returns every candidate it scored, best first, so a caller that cannot carry a step out (an
+executor) can take the next one.
+"""
+
+import statistics
+from dataclasses import dataclass, field
+
+from plan_kg.errors import PlanKGError
+from plan_kg.generation import GenerationOptions
+from plan_kg.translate import AdmissibleSteps
+
+MAX_NEW_TOKENS = 24  # a step is about 8 tokens; this leaves room and bounds a runaway line
+ALTERNATIVES = 5  # nearest admissible steps the generate selector ranks for a line
+
+
+def display(step: str) -> str:
+    """A step as the prompt shows it and a human program writes it: "walk to living_room" -> "Walk to living room"."""
+    text = " ".join(step.replace("_", " ").split())
+    return text[:1].upper() + text[1:]
+
+
+def build_prompt(task: str, steps: list[str], knowledge: list[str], exemplar: str | None = None) -> str:
+    lines = [f"Task: {task}"]
+    if knowledge:
+        lines.append("Hints: " + "; ".join(knowledge))
+    lines += [f"Step {number}: {step}" for number, step in enumerate(steps, 1)]
+    lines.append(f"Step {len(steps) + 1}:")
+    body = "\n".join(lines)
+    return f"{exemplar}\n\n{body}" if exemplar else body
+
+
+@dataclass
+class StepContext:
+    """What a selector knows about the plan being written; ``programs`` are retrieved, most similar last."""
+
+    task: str
+    backend: object
+    admissible: AdmissibleSteps | None
+    knowledge: list[str]
+    exemplar: str | None = None
+    programs: list = field(default_factory=list)  # plan_kg.datasets.Example
+    done: str = "Done"
+    threshold: float = 0.7
+    seed: int | None = 0
+    memo: dict = field(default_factory=dict)  # a selector's per-plan state (its shortlist)
+
+
+@dataclass(frozen=True)
+class Scored:
+    step: str
+    score: float
+    parts: dict  # what the score is made of, for --explain
+
+
+@dataclass
+class Choice:
+    ranked: list[Scored]  # best first; empty when the selector stops the plan
+    generated: str | None = None  # the model's own line, where the selector wrote one
+    stop: str | None = None  # why the plan ends here, when it does
+
+
+class GenerateSelector:
+    """The paper's step: greedy free text, translated to the nearest admissible steps."""
+
+    name = "generate"
+
+    def choose(self, context: StepContext, steps: list[str]) -> Choice:
+        options = GenerationOptions(n=1, max_new_tokens=MAX_NEW_TOKENS, temperature=0.0, stop=("\n",),
+                                    seed=context.seed)
+        prompt = build_prompt(context.task, steps, context.knowledge, context.exemplar)
+        candidate = context.backend.generate([prompt], options)[0][0]
+        # A small model sometimes copies the whole "Hints:" line; its first hint is the step it meant.
+        text = " ".join(candidate.text.split(";")[0].split())
+        if not text:
+            return Choice([], text, "empty")
+        if context.admissible is None:
+            return Choice([Scored(text, candidate.logprob or 0.0, {"logprob": candidate.logprob})], text)
+        ranked = [Scored(m.step, m.score, {"cosine": m.score}) for m in context.admissible.nearest(text, ALTERNATIVES)]
+        stop = "below_threshold" if ranked[0].score < context.threshold else None
+        return Choice(ranked, text, stop)
+
+
+class ScoreSelector:
+    """The model's log-likelihood of each shortlisted admissible step, with a repeat penalty."""
+
+    name = "score"
+
+    def __init__(self, repeat_penalty: float = 1.0, length_stop: bool = True, width: int = 8):
+        self.repeat_penalty = repeat_penalty
+        self.length_stop = length_stop
+        self.width = width
+
+    def shortlist(self, context: StepContext) -> list[tuple[str, str]]:
+        """(admissible step, source) of every candidate, without repeats, "Done" last."""
+        if "shortlist" not in context.memo:
+            found: dict[str, str] = {}
+            program_steps = [step for program in context.programs for step in program.steps]
+            if context.admissible is not None and program_steps:
+                for match in context.admissible.match(program_steps):
+                    if match.score >= context.threshold:
+                        found.setdefault(match.step, "program")
+            elif context.admissible is None:
+                found.update(dict.fromkeys(program_steps, "program"))
+            for hint in context.knowledge:
+                found.setdefault(hint, "hint")
+            found.pop(context.done, None)
+            found[context.done] = "done"
+            context.memo["shortlist"] = list(found.items())
+        return context.memo["shortlist"]
+
+    def target_length(self, context: StepContext) -> int | None:
+        lengths = [len(program.steps) for program in context.programs]
+        return round(statistics.median(lengths)) if lengths and self.length_stop else None
+
+    def choose(self, context: StepContext, steps: list[str]) -> Choice:
+        if not context.programs:
+            return GenerateSelector().choose(context, steps)
+        target = self.target_length(context)
+        if target is not None and len(steps) >= target:
+            return Choice([], stop="length")
+        shortlist = self.shortlist(context)
+        backend = context.backend
+        if not hasattr(backend, "score"):
+            raise PlanKGError(f"the {backend.name!r} backend cannot score steps: use --selector generate")
+        if "vocabulary" not in context.memo:
+            texts = context.admissible.steps if context.admissible is not None else [s for s, _ in shortlist]
+            context.memo["vocabulary"] = backend.vocabulary(tuple(display(text) for text in texts))
+        prompt = build_prompt(context.task, [display(s) for s in steps], [display(h) for h in context.knowledge],
+                              context.exemplar)
+        # The newline ends the step: a candidate that is only the start of a likelier step scores low on it.
+        texts = [f" {display(step)}\n" for step, _ in shortlist]
+        vocabulary = context.memo["vocabulary"]
+        first = [tokens[0] for tokens in backend.score(prompt, texts, vocabulary, first_only=True)]
+        order = sorted(range(len(texts)), key=lambda i: -first[i])
+        full = order[: self.width] + [len(texts) - 1] * (len(texts) - 1 not in order[: self.width])  # and "Done"
+        scored = dict(zip(full, backend.score(prompt, [texts[i] for i in full], vocabulary), strict=True))
+        ranked, rest = [], []
+        for i, (step, source) in enumerate(shortlist):
+            repeat = -self.repeat_penalty * steps.count(step)
+            if i in scored:
+                mean = sum(scored[i]) / len(scored[i])
+                ranked.append(Scored(step, mean + repeat, {"source": source, "logprob": mean, "repeat": repeat}))
+            else:  # not scored in full: after those that were, by their first word
+                parts = {"source": source, "first_word": first[i], "repeat": repeat}
+                rest.append(Scored(step, first[i] + repeat, parts))
+        ranked.sort(key=lambda scored: -scored.score)
+        rest.sort(key=lambda scored: -scored.score)
+        return Choice(ranked + rest)
+
+
+def programs_prompt(programs: list) -> str:
+    """Retrieved programs as the exemplar text, each ending in "Done", in the order given (most similar last)."""
+    from plan_kg.datasets import format_program
+
+    return "\n\n".join(format_program(p.task, [display(s) for s in p.steps] + ["Done"]) for p in programs)
