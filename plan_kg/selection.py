@@ -6,12 +6,12 @@
 - ``score``: the model chooses among a shortlist of admissible steps instead of writing free text. The
   shortlist is the steps of the retrieved programs, the knowledge hints P^_G and the domain's "Done". The
   ``width`` candidates whose first word the model finds likeliest after the prompt (free: the prompt's own
-  pass gives it), and "Done", are scored by their mean token log-probability (newline included, as one
-  batch on the prompt's key/value cache, the output layer restricted to the domain's words), less
-  ``repeat_penalty`` for each time the plan already holds the step; the rest rank after them. The plan
-  stops when "Done" wins, or at the median length of the retrieved programs (``length_stop``). Without
-  retrieved programs (a domain with no pool) there is nothing to choose among, and it writes the step as
-  ``generate`` does.
+  pass gives it; ties go to the steps nearest the plan's position in the programs), and "Done", are scored
+  by their mean token log-probability (newline included, as one batch on the prompt's key/value cache, the
+  output layer restricted to the domain's words), less ``repeat_penalty`` for each time the plan already
+  holds the step; the rest rank after them. The plan stops when "Done" wins, or at the median length of the
+  retrieved programs (``length_stop``). Without retrieved programs (a domain with no pool) there is nothing
+  to choose among, and it writes the step as ``generate`` does.
 
 A selector returns every candidate it scored, best first, so a caller that cannot carry a step out (an
 executor) can take the next one.
@@ -26,6 +26,7 @@ from plan_kg.translate import AdmissibleSteps
 
 MAX_NEW_TOKENS = 24  # a step is about 8 tokens; this leaves room and bounds a runaway line
 ALTERNATIVES = 5  # nearest admissible steps the generate selector ranks for a line
+HINT_DISTANCE = 2  # a hint's place in the plan, for the score selector's tie-break (it has none in a program)
 
 
 def display(step: str) -> str:
@@ -109,19 +110,27 @@ class ScoreSelector:
         """(admissible step, source) of every candidate, without repeats, "Done" last."""
         if "shortlist" not in context.memo:
             found: dict[str, str] = {}
-            program_steps = [step for program in context.programs for step in program.steps]
-            if context.admissible is not None and program_steps:
-                for match in context.admissible.match(program_steps):
-                    if match.score >= context.threshold:
-                        found.setdefault(match.step, "program")
-            elif context.admissible is None:
-                found.update(dict.fromkeys(program_steps, "program"))
+            positions: dict[str, list[int]] = {}  # where each step stands in the programs that hold it
+            for program in context.programs:
+                steps = list(program.steps)
+                if context.admissible is not None:
+                    steps = [m.step if m.score >= context.threshold else None for m in context.admissible.match(steps)]
+                for position, step in enumerate(steps):
+                    if step is not None:
+                        found.setdefault(step, "program")
+                        positions.setdefault(step, []).append(position)
             for hint in context.knowledge:
                 found.setdefault(hint, "hint")
             found.pop(context.done, None)
             found[context.done] = "done"
             context.memo["shortlist"] = list(found.items())
+            context.memo["positions"] = positions
         return context.memo["shortlist"]
+
+    def distance(self, context: StepContext, step: str, at: int) -> int:
+        """How far ``step`` stands from position ``at`` in the programs (a hint: as if two steps away)."""
+        positions = context.memo["positions"].get(step)
+        return min(abs(position - at) for position in positions) if positions else HINT_DISTANCE
 
     def target_length(self, context: StepContext) -> int | None:
         lengths = [len(program.steps) for program in context.programs]
@@ -146,7 +155,10 @@ class ScoreSelector:
         texts = [f" {display(step)}\n" for step, _ in shortlist]
         vocabulary = context.memo["vocabulary"]
         first = [tokens[0] for tokens in backend.score(prompt, texts, vocabulary, first_only=True)]
-        order = sorted(range(len(texts)), key=lambda i: -first[i])
+        # Steps that open with the same word ("Walk to ...") tie on it; the ones standing where the plan is
+        # in the retrieved programs go first.
+        distances = [self.distance(context, step, len(steps)) for step, _ in shortlist]
+        order = sorted(range(len(texts)), key=lambda i: (-round(first[i], 3), distances[i]))
         full = order[: self.width] + [len(texts) - 1] * (len(texts) - 1 not in order[: self.width])  # and "Done"
         scored = dict(zip(full, backend.score(prompt, [texts[i] for i in full], vocabulary), strict=True))
         ranked, rest = [], []

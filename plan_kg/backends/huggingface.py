@@ -178,26 +178,54 @@ class CausalLM:
             return []
         if first_only:
             rows = [row[:1] for row in rows]
+        self._prefill(self._encode(prompt, max(len(row) for row in rows)))
+        words = None  # the output rows computed: the vocabulary and every continuation's own words, sorted
+        if vocabulary is not None:
+            words = torch.unique(torch.cat([vocabulary, torch.tensor([t for row in rows for t in row])]))
+        scores: list[list[float]] = [[] for _ in rows]
+        for group in length_groups([len(row) for row in rows]):
+            for i, logprobs in zip(group, self._score_batch([rows[i] for i in group], words), strict=True):
+                scores[i] = logprobs
+        return scores
+
+    def _score_batch(self, rows: list[list[int]], words) -> list[list[float]]:
+        import torch
+
         width = max(len(row) for row in rows)
-        self._prefill(self._encode(prompt, width))
         pad = self.tokenizer.pad_token_id if self.tokenizer.pad_token_id is not None else rows[0][0]
         # Padded on the right: a causal model's real tokens never see the padding, so no mask is needed.
         batch = torch.tensor([row + [pad] * (width - len(row)) for row in rows], device=self.device)
         hidden = self._hidden.expand(len(rows), 1, -1)
         if width > 1:
-            cache = copy.deepcopy(self._cache)  # the prompt's own cache stays as it is for the next step
-            cache.batch_repeat_interleave(len(rows))
             with torch.inference_mode():
-                out = self._body(input_ids=batch[:, :-1], use_cache=True, **{self._cache_arg: cache})
+                out = self._body(input_ids=batch[:, :-1], use_cache=True,
+                                 **{self._cache_arg: self._batch_cache(len(rows))})
             hidden = torch.cat([hidden, out.last_hidden_state], dim=1)  # hidden[:, i] predicts batch[:, i]
         with torch.inference_mode():
-            if vocabulary is None:
+            if words is None:
                 logprobs = torch.log_softmax(self._logits(hidden), dim=-1).gather(2, batch[:, :, None])[:, :, 0]
             else:
-                words = torch.unique(torch.cat([vocabulary, batch.flatten()]))  # sorted
                 logprobs = torch.log_softmax(self._logits(hidden, words), dim=-1)
                 logprobs = logprobs.gather(2, torch.searchsorted(words, batch)[:, :, None])[:, :, 0]
         return [logprobs[i, : len(row)].tolist() for i, row in enumerate(rows)]
+
+    def _batch_cache(self, rows: int):
+        """The prompt's cache for a batch of ``rows``, leaving the prompt's own as it is for the next step.
+
+        Each layer's keys and values are broadcast views: the first forward pass concatenates onto them,
+        which copies them once, instead of a deep copy and then a repeat."""
+        layers = getattr(self._cache, "layers", None)
+        if layers is None:  # a cache class without per-layer tensors
+            cache = copy.deepcopy(self._cache)
+            cache.batch_repeat_interleave(rows)
+            return cache
+        cache = copy.copy(self._cache)
+        cache.layers = [copy.copy(layer) for layer in layers]
+        for layer in cache.layers:
+            if getattr(layer, "keys", None) is not None and layer.keys.numel():
+                layer.keys = layer.keys.expand(rows, *layer.keys.shape[1:])
+                layer.values = layer.values.expand(rows, *layer.values.shape[1:])
+        return cache
 
     def _generate_one(self, prompt: str, options: GenerationOptions) -> list[Candidate]:
         import torch
@@ -238,6 +266,19 @@ class CausalLM:
                 out = self._body(input_ids=next_tokens[:, None], use_cache=True, **{self._cache_arg: cache})
                 cache, logits = returned_cache(out), self._logits(out.last_hidden_state[:, -1])
         return [finish(texts[i], starts[i], token_logprobs[i], options.stop) for i in range(n)]
+
+
+def length_groups(lengths: list[int], overhead: int = 8) -> list[list[int]]:
+    """Indices of ``lengths`` in one or two batches, split where padding to each batch's longest row costs
+    least (``overhead``: a batch's own cost, in tokens)."""
+    order = sorted(range(len(lengths)), key=lambda i: lengths[i])
+    sizes = [lengths[i] for i in order]
+    best, cut = len(sizes) * sizes[-1], len(sizes)
+    for at in range(1, len(sizes)):
+        cost = at * sizes[at - 1] + (len(sizes) - at) * sizes[-1] + overhead
+        if cost < best:
+            best, cut = cost, at
+    return [order[:cut], order[cut:]] if cut < len(sizes) else [order]
 
 
 def cache_argument(model) -> str:
