@@ -179,10 +179,12 @@ class Planner:
             return None
         return _admissible(self.domain, self.translator_name, self.translator_model)
 
-    def plan(self, task: str, exemplar: str | None = None, programs: list[Example] | None = None) -> Plan:
+    def plan(self, task: str, exemplar: str | None = None, programs: list[Example] | None = None,
+             accept=None) -> Plan:
         """Plan ``task``. ``programs`` (most similar last) replace the ones retrieved from the domain's pool, as
         evaluation does to keep the task under test out; ``exemplar`` (a program in the prompt format)
-        replaces the exemplar text made from them (the paper preset: the domain's one-shot example)."""
+        replaces the exemplar text made from them (the paper preset: the domain's one-shot example).
+        ``accept(step, steps)`` may refuse a step (an executor): the selector's next candidate is taken."""
         s = self.settings
         timings: dict[str, float] = {}
         clock = time.perf_counter()
@@ -241,6 +243,7 @@ class Planner:
             threshold=s.threshold,
             seed=self.seed,
             done=self.domain.done,
+            accept=accept,
         )
         timings.update(written.timings)
         timings["total"] = sum(timings.values())

@@ -119,7 +119,10 @@ class ScoreSelector:
                     if step is not None:
                         found.setdefault(step, "program")
                         positions.setdefault(step, []).append(position)
-            for hint in context.knowledge:
+            hints = context.knowledge
+            if context.admissible is not None and hints:  # raw hints (an ablation) only as admissible steps
+                hints = [m.step for m in context.admissible.match(hints) if m.score >= context.threshold]
+            for hint in hints:
                 found.setdefault(hint, "hint")
             found.pop(context.done, None)
             found[context.done] = "done"

@@ -5,7 +5,8 @@ import math
 import pytest
 
 from plan_kg import plugins
-from plan_kg.metrics import NAMES, plan_text
+from plan_kg.evaluation import call
+from plan_kg.metrics import NAMES, paper_text, plan_text
 
 SAME = (["Walk to kitchen", "Open fridge"], ["walk to kitchen", "open fridge"])  # case differs only
 DISJOINT = (["pet cat"], ["open fridge"])
@@ -17,7 +18,20 @@ def metric(name):
 
 def test_every_metric_is_registered_under_its_exact_name():
     assert set(NAMES) <= set(plugins.registry().names("metrics"))
-    assert NAMES == ("sbleu", "rouge1_f1", "bertscore_f1", "wmd", "wmd_paper_compat")
+    assert NAMES == ("sbleu", "rouge1_f1", "bertscore_f1", "wmd", "wmd_paper_compat", "sbleu_paper", "rouge1_paper")
+
+
+def test_paper_format_metrics_score_the_released_strings():
+    assert paper_text("Watch TV", ["walk to living_room", "Switch on TV"]) == (
+        "Task: Watch TV. Step 1: Walk to living room.Step 2: Switch on TV.")
+    # The task line counts on both sides: 6 of 7 whitespace tokens shared, set-based, case kept.
+    rouge = metric("rouge1_paper")
+    assert rouge([["walk to kitchen"]], [["Walk to bedroom"]], tasks=["Cook"])[0] == pytest.approx(6 / 7, abs=1e-6)
+    assert rouge([["walk to kitchen"]], [["walk to Kitchen"]], tasks=["Cook"])[0] == pytest.approx(6 / 7, abs=1e-6)
+    assert metric("sbleu_paper")([["walk to kitchen"]], [["Walk to kitchen"]], tasks=["Cook"]) == [1.0]
+    # Unsmoothed, on whitespace tokens: 4 of 5 unigrams, 3/4, 2/3, 1/2 of the higher n-grams match.
+    expected = (4 / 5 * 3 / 4 * 2 / 3 * 1 / 2) ** 0.25
+    assert metric("sbleu_paper")([["pet"]], [["open"]], tasks=["A"])[0] == pytest.approx(expected, abs=1e-6)
 
 
 def test_plan_text_joins_steps_lower_case():
@@ -71,7 +85,7 @@ def test_an_empty_plan():
 def test_metrics_score_each_task():
     predictions = [SAME[0], DISJOINT[0], []]
     references = [SAME[1], DISJOINT[1], ["open fridge"]]
-    for name in NAMES:
-        assert len(metric(name)(predictions, references)) == 3
+    for name in NAMES:  # the paper-format metrics take the tasks too, as the evaluation gives them
+        assert len(call(metric(name), predictions, references, ["Cook", "Pet cat", "Open fridge"])) == 3
     scores = metric("bertscore_f1")(predictions, references)
     assert scores[0] == pytest.approx(1.0, abs=1e-5) and 0 < scores[1] < 1 and scores[2] == 0.0
