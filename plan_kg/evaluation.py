@@ -29,6 +29,7 @@ ABLATIONS = {
     "generate": {"selector": "generate"},
     "no-length-stop": {"length_stop": False},
     "no-repeat-penalty": {"repeat_penalty": 0.0},
+    "hints-in-prompt": {"hints_in_prompt": True},
 }
 _NO_LM = {"nearest-task", "second-human", "reference"}
 CHAIN_EXEMPLARS = 1  # the most similar shipped exemplar; [baselines] chain_exemplars in config.toml

@@ -54,6 +54,7 @@ class Settings:
     repeat_penalty: float = 1.0  # score: subtracted once per earlier use of a step
     length_stop: bool = True  # score: stop at the median length of the retrieved programs
     width: int = 8  # score: candidates scored in full each step (the likeliest first words)
+    hints_in_prompt: bool = False  # score: the hints as a "Hints:" line too, not only as candidates
 
     @classmethod
     def resolve(cls, preset: str | None = None, **given) -> "Settings":

@@ -4,7 +4,8 @@
   nearest admissible steps; they are ranked by cosine, and the plan stops when the best is below the
   threshold or the model writes nothing.
 - ``score``: the model chooses among a shortlist of admissible steps instead of writing free text. The
-  shortlist is the steps of the retrieved programs, the knowledge hints P^_G and the domain's "Done". The
+  shortlist is the steps of the retrieved programs, the knowledge hints P^_G (candidates only, not prompt
+  text, unless ``hints_in_prompt``) and the domain's "Done". The
   ``width`` candidates whose first word the model finds likeliest after the prompt (free: the prompt's own
   pass gives it; ties go to the steps nearest the plan's position in the programs), and "Done", are scored
   by their mean token log-probability (newline included, as one batch on the prompt's key/value cache, the
@@ -101,10 +102,12 @@ class ScoreSelector:
 
     name = "score"
 
-    def __init__(self, repeat_penalty: float = 1.0, length_stop: bool = True, width: int = 8):
+    def __init__(self, repeat_penalty: float = 1.0, length_stop: bool = True, width: int = 8,
+                 hints_in_prompt: bool = False):
         self.repeat_penalty = repeat_penalty
         self.length_stop = length_stop
         self.width = width
+        self.hints_in_prompt = hints_in_prompt
 
     def shortlist(self, context: StepContext) -> list[tuple[str, str]]:
         """(admissible step, source) of every candidate, without repeats, "Done" last."""
@@ -152,8 +155,9 @@ class ScoreSelector:
         if "vocabulary" not in context.memo:
             texts = context.admissible.steps if context.admissible is not None else [s for s, _ in shortlist]
             context.memo["vocabulary"] = backend.vocabulary(tuple(display(text) for text in texts))
-        prompt = build_prompt(context.task, [display(s) for s in steps], [display(h) for h in context.knowledge],
-                              context.exemplar)
+        # The retrieved programs have no "Hints:" line; by default the hints are candidates, not prompt text.
+        hints = [display(h) for h in context.knowledge] if self.hints_in_prompt else []
+        prompt = build_prompt(context.task, [display(s) for s in steps], hints, context.exemplar)
         # The newline ends the step: a candidate that is only the start of a likelier step scores low on it.
         texts = [f" {display(step)}\n" for step, _ in shortlist]
         vocabulary = context.memo["vocabulary"]

@@ -9,9 +9,11 @@ def generate(**settings):
     return GenerateSelector()
 
 
-def score(repeat_penalty: float = 1.0, length_stop: bool = True, width: int = 8, **settings):
+def score(repeat_penalty: float = 1.0, length_stop: bool = True, width: int = 8, hints_in_prompt: bool = False,
+          **settings):
     """Mean token log-probability of each shortlisted admissible step, less the repeat penalty."""
-    return ScoreSelector(repeat_penalty=repeat_penalty, length_stop=length_stop, width=width)
+    return ScoreSelector(repeat_penalty=repeat_penalty, length_stop=length_stop, width=width,
+                         hints_in_prompt=hints_in_prompt)
 
 
 @hookimpl
