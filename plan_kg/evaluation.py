@@ -20,7 +20,8 @@ from plan_kg.datasets import SETTINGS, Dataset, Example
 from plan_kg.errors import PlanKGError
 from plan_kg.metrics import NAMES as METRICS
 
-PLANNERS = ("plan", "plan-paper", "llmap", "vanilla", "chain", "nearest-task", "second-human", "reference")
+PLANNERS = ("plan", "plan-execute", "plan-paper", "llmap", "vanilla", "chain", "nearest-task", "second-human",
+            "reference")
 ABLATIONS = {
     "no-adaption": {"adaption": False},
     "no-symbolic": {"symbolic": False},
@@ -156,12 +157,19 @@ class Planners:
             paper = base.with_settings(**PRESETS["paper"])
             return lambda example: _plan_result(paper.plan(example.task, exemplar=self.exemplar(example)))
         if name.startswith("plan"):
-            planner = base if name == "plan" else base.with_settings(**ABLATIONS[name[len("plan-"):]])
+            if name == "plan-execute":  # PLAN with the simulator in the loop (docs/execution.md)
+                planner = base.with_settings(execute=True)
+            else:
+                planner = base if name == "plan" else base.with_settings(**ABLATIONS[name[len("plan-"):]])
 
             def run_plan(example: Example) -> dict:
+                from plan_kg.execution.metrics import task_environment
+
                 # The pool without the task under test, most similar last, as the planner retrieves.
                 programs = self.pool().nearest(example, planner.settings.retrieve)[::-1]
-                return _plan_result(planner.plan(example.task, programs=programs))
+                # With the simulator, each step runs in the task's environment, the one the metrics judge in.
+                environment = task_environment(tuple(example.steps)) if planner.settings.execute else None
+                return _plan_result(planner.plan(example.task, programs=programs, environment=environment))
 
             return run_plan
         admissible = base.admissible()

@@ -55,6 +55,10 @@ class Settings:
     length_stop: bool = True  # score: stop at the median length of the retrieved programs
     width: int = 8  # score: candidates scored in full each step (the likeliest first words)
     hints_in_prompt: bool = False  # score: the hints as a "Hints:" line too, not only as candidates
+    # Planning with the simulator (docs/execution.md): each chosen step runs in VirtualHome's evolving graph
+    # before it is accepted, and one that fails gives way to the selector's next candidate.
+    execute: bool = False
+    scene: str | None = None  # the scene of --execute when no task environment is given (TrimmedTestScene1)
 
     @classmethod
     def resolve(cls, preset: str | None = None, **given) -> "Settings":
@@ -181,11 +185,13 @@ class Planner:
         return _admissible(self.domain, self.translator_name, self.translator_model)
 
     def plan(self, task: str, exemplar: str | None = None, programs: list[Example] | None = None,
-             accept=None) -> Plan:
+             accept=None, environment=None) -> Plan:
         """Plan ``task``. ``programs`` (most similar last) replace the ones retrieved from the domain's pool, as
         evaluation does to keep the task under test out; ``exemplar`` (a program in the prompt format)
         replaces the exemplar text made from them (the paper preset: the domain's one-shot example).
-        ``accept(step, steps)`` may refuse a step (an executor): the selector's next candidate is taken."""
+        ``accept(step, steps)`` may refuse a step (an executor): the selector's next candidate is taken. With
+        ``execute``, a step must also run in ``environment`` (a ``plan_kg.execution.Environment``; default the
+        bare scene), as evaluation does in each task's prepared environment."""
         s = self.settings
         timings: dict[str, float] = {}
         clock = time.perf_counter()
@@ -232,6 +238,15 @@ class Planner:
             exemplar = programs_prompt(programs) if programs else self.exemplar
         lap("exemplar_retrieval")
 
+        checker = None
+        if s.execute:
+            from plan_kg.execution import prepare
+            from plan_kg.execution.checker import StepChecker
+
+            checker = StepChecker(environment or prepare(scene=s.scene), done=self.domain.done)
+            given = accept
+            accept = checker if given is None else (lambda step, steps: given(step, steps) and checker(step, steps))
+            lap("execution")
         written = write_plan(
             task,
             self.backend,
@@ -247,6 +262,8 @@ class Planner:
             accept=accept,
         )
         timings.update(written.timings)
+        if checker is not None:
+            timings["execution"] += checker.seconds  # the simulator's time, outside the selector's
         timings["total"] = sum(timings.values())
         notes = []
         if s.knowledge and not seeds:
@@ -266,4 +283,6 @@ class Planner:
             "settings": asdict(s),
             "notes": notes,
         }
+        if checker is not None:
+            trace["execution"] = checker.trace(len(written.steps))
         return Plan(task, self.domain.name, written.steps, trace, timings)

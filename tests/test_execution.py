@@ -217,3 +217,27 @@ def test_the_step_checker_accepts_what_executes_and_records_what_it_refused():
     assert checker.trace(0) == [{"step": None, "status": "refused", "line": None, "reason": None,
                                  "refused": [{"step": "sit on computer", "status": "precondition",
                                               "reason": "<computer> was not walked to or found first"}]}]
+
+
+def test_planning_with_the_simulator_keeps_only_steps_that_run():
+    from plan_kg import Planner
+
+    plan = Planner(seed=0, max_steps=6, execute=True).plan("Watch TV")
+    records = plan.trace["execution"]
+    assert plan.steps and [r["step"] for r in records[: len(plan.steps)]] == plan.steps
+    assert all(r["status"] == "executed" and r["line"] for r in records[: len(plan.steps)])
+    assert all(r["status"] in {"grounding", "precondition", "conversion"} and r["reason"]
+               for record in records for r in record["refused"])
+    # Replayed from the start, the plan runs to the end in the same environment.
+    assert execute(plan.steps, prepare()).executable
+    assert plan.timings["execution"] > 0
+
+
+def test_plan_command_shows_the_simulator(cli):
+    code, out, err = cli("plan", "Watch TV", "--max-steps", "3", "--execute", "--json")
+    assert code == 0, err
+    result = json.loads(out)
+    assert len(result["trace"]["execution"]) >= len(result["steps"]) >= 1
+    code, out, _ = cli("plan", "Watch TV", "--max-steps", "3", "--execute")
+    assert code == 0 and "each step run in TrimmedTestScene1" in out and "simulator" in out
+    assert any(f"[{action}]" in out for action in ("WALK", "RUN", "FIND", "TURNTO", "SWITCHON"))

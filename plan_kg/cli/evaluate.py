@@ -8,8 +8,9 @@ import typer
 from plan_kg.cli.output import err_console, print_json
 from plan_kg.errors import PlanKGError
 
-PLANNERS_HELP = ("plan, llmap, vanilla, chain, nearest-task, second-human, reference (the task's own program); "
-                 "repeat (default: plan, llmap, vanilla).")
+PLANNERS_HELP = ("plan, plan-execute (each step run in the task's environment first), plan-paper, llmap, vanilla, "
+                 "chain, nearest-task, second-human, reference (the task's own program); repeat "
+                 "(default: plan, llmap, vanilla).")
 
 
 def evaluate(

@@ -32,6 +32,9 @@ def plan(
     preset: str = typer.Option(None, help="paper: the paper's method (hand-written exemplar, generate selector)."),
     selector: str = typer.Option(None, help="Step selector: score (default) or generate (the paper's)."),
     retrieve: int = typer.Option(None, help="Programs retrieved from the domain's pool as exemplars (default 3)."),
+    execute: bool = typer.Option(False, "--execute", help="Run each step in VirtualHome's simulator before "
+                                 "accepting it; a failing step gives way to the next candidate."),
+    scene: str = typer.Option(None, help="The scene of --execute (default TrimmedTestScene1)."),
     threads: int = typer.Option(None, help="CPU threads for a local backend."),
     explain: bool = typer.Option(False, "--explain", help="Show entities, edges, prompts and each step's match."),
     json_output: bool = typer.Option(False, "--json", help="Print JSON."),
@@ -54,6 +57,8 @@ def plan(
         "knowledge": False if no_knowledge else None,
         "selector": selector,
         "retrieve": retrieve,
+        "execute": True if execute else None,
+        "scene": scene,
     }
     err_console.print("Loading models and the knowledge graph ...")
     planner = Planner(
@@ -78,9 +83,28 @@ def plan(
         return
     if explain:
         explain_plan(result)
-    print_table(f"Plan: {result.task} ({result.domain})", ["#", "step"], list(enumerate(result.steps, 1)))
+    if "execution" in result.trace:
+        from plan_kg.execution.scenes import DEFAULT_SCENE
+
+        scene = result.trace["settings"]["scene"] or DEFAULT_SCENE
+        print_table(f"Plan: {result.task} ({result.domain}), each step run in {scene}",
+                    ["#", "step", "simulator", "refused before it"], execution_rows(result))
+    else:
+        print_table(f"Plan: {result.task} ({result.domain})", ["#", "step"], list(enumerate(result.steps, 1)))
     for note in result.trace["notes"]:
         err_console.print(f"Note: {note}")
+
+
+def execution_rows(result) -> list[list]:
+    """Each step with its script line, and the candidates the simulator refused before it (and why)."""
+    rows = []
+    for number, record in enumerate(result.trace["execution"], 1):
+        refused = "\n".join(f"{r['step']}: {r['status']}, {r['reason']}" for r in record["refused"])
+        if record["step"] is None:  # the plan ended because the simulator refused every candidate
+            rows.append(["", "(none)", "every candidate refused", refused])
+        else:
+            rows.append([number, record["step"], record["line"] or record["status"], refused])
+    return rows
 
 
 def explain_plan(result) -> None:

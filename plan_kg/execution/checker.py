@@ -6,6 +6,8 @@ object the environment lacks, or is no script line) is replaced by the loop's ne
 says, for each accepted step, what the simulator did and which candidates it refused before, and why.
 """
 
+import time
+
 from plan_kg.execution.environment import Environment
 from plan_kg.execution.run import Simulation
 
@@ -16,8 +18,16 @@ class StepChecker:
         self.done = done.lower()
         self.records: list[dict] = []
         self._refused: list[dict] = []
+        self.seconds = 0.0  # spent in the simulator
 
     def __call__(self, step: str, steps: list[str]) -> bool:
+        started = time.perf_counter()
+        try:
+            return self._check(step)
+        finally:
+            self.seconds += time.perf_counter() - started
+
+    def _check(self, step: str) -> bool:
         if step.lower() == self.done:  # the end of the plan is no action
             self.records.append({"step": step, "status": "done", "line": None, "reason": None,
                                  "refused": self._refused})
