@@ -205,12 +205,15 @@ def test_the_step_checker_accepts_what_executes_and_records_what_it_refused():
     assert checker("find computer", ["walk to home office"])
     assert checker("switch on computer", ["walk to home office", "find computer"])  # the state evolved
     assert not checker("switch on computer", ["walk to home office", "find computer", "switch on computer"])
+    assert not checker("Done", [])  # the plan does not end in place of the step that failed
+    assert checker("turn to computer", [])
     assert checker("Done", [])
     trace = checker.trace(3)
     assert [r["step"] for r in trace] == ["walk to home office", "find computer", "switch on computer"]
     assert [(r["step"], r["status"]) for r in trace[1]["refused"]] == [("grab unicorn", "grounding"),
                                                                        ("grab computer", "precondition")]
     assert trace[2]["line"] == "[SWITCHON] <computer> (170)"
+    assert [r["status"] for r in checker.records[3]["refused"]] == ["precondition", "skipped"]
     # A plan that ended because every candidate was refused says so last.
     checker = StepChecker(prepare())
     assert not checker("sit on computer", [])
@@ -226,7 +229,7 @@ def test_planning_with_the_simulator_keeps_only_steps_that_run():
     records = plan.trace["execution"]
     assert plan.steps and [r["step"] for r in records[: len(plan.steps)]] == plan.steps
     assert all(r["status"] == "executed" and r["line"] for r in records[: len(plan.steps)])
-    assert all(r["status"] in {"grounding", "precondition", "conversion"} and r["reason"]
+    assert all(r["status"] in {"grounding", "precondition", "conversion", "skipped"} and r["reason"]
                for record in records for r in record["refused"])
     # Replayed from the start, the plan runs to the end in the same environment.
     assert execute(plan.steps, prepare()).executable

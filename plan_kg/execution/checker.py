@@ -2,7 +2,8 @@
 
 ``StepChecker(environment)`` is the loop's ``accept(step, steps)``: it runs the step in the evolving state
 of the plan so far and accepts it only if it executes, so a step that fails its preconditions (or names an
-object the environment lacks, or is no script line) is replaced by the loop's next candidate. ``records``
+object the environment lacks, or is no script line) is replaced by the loop's next candidate; "Done" ends
+the plan only as the selector's first choice, never in place of a step that failed. ``records``
 says, for each accepted step, what the simulator did and which candidates it refused before, and why.
 """
 
@@ -29,9 +30,12 @@ class StepChecker:
 
     def _check(self, step: str) -> bool:
         if step.lower() == self.done:  # the end of the plan is no action
+            if self._refused:  # ending the plan is no way to carry out the step that failed: try the next
+                self._refused.append({"step": step, "status": "skipped",
+                                      "reason": "the plan does not end in place of a step that failed"})
+                return False
             self.records.append({"step": step, "status": "done", "line": None, "reason": None,
                                  "refused": self._refused})
-            self._refused = []
             return True
         result, after = self.simulation.try_step(step)
         if after is None:
