@@ -37,6 +37,10 @@ Step 4: let the tea cool, then pour it over a glass full of ice
 Step 5: Done"""
 
 
+# VirtualHome's rooms, as RobotHow's steps name them ("walk to living_room").
+ROBOTHOW_ROOMS = ("bathroom", "bedroom", "dining_room", "home_office", "kitchen", "living_room")
+
+
 @dataclass(frozen=True)
 class Domain:
     name: str
@@ -45,6 +49,7 @@ class Domain:
     done: str = "Done"  # the step that ends a plan
     # Human programs to retrieve exemplars from; left out of the hash, which keys the embedded step set.
     programs: tuple[Example, ...] = field(default=(), compare=False, repr=False)
+    rooms: tuple[str, ...] = ()  # the places a plan opens by walking to (as its steps name them)
 
 
 def read_steps(path: str | Path) -> list[str]:
@@ -77,7 +82,7 @@ def read_steps(path: str | Path) -> list[str]:
 def robothow(steps_file=None) -> Domain:
     source = steps_file or files("plan_kg") / "data" / "robothow-actions.json"
     programs = read_programs(files("plan_kg") / "data" / "robothow-programs.json.gz")
-    return Domain("robothow", tuple(read_steps(source)), programs=programs)
+    return Domain("robothow", tuple(read_steps(source)), programs=programs, rooms=ROBOTHOW_ROOMS)
 
 
 def wikihow(steps_file=None) -> Domain:

@@ -31,6 +31,7 @@ ABLATIONS = {
     "no-length-stop": {"length_stop": False},
     "no-repeat-penalty": {"repeat_penalty": 0.0},
     "hints-in-prompt": {"hints_in_prompt": True},
+    "no-domain-knowledge": {"domain_hints": False, "hint_bonus": 0.0},
 }
 _NO_LM = {"nearest-task", "second-human", "reference"}
 CHAIN_EXEMPLARS = 1  # the most similar shipped exemplar; [baselines] chain_exemplars in config.toml

@@ -25,9 +25,9 @@ from plan_kg.domains import Domain, load_domain
 from plan_kg.errors import PlanKGError
 from plan_kg.kg import open_store
 from plan_kg.kg.conceptnet import HOUSEHOLD_RELATIONS
-from plan_kg.knowledge import RETRIEVAL_WIDTH, adapt, by_weight, concept_budget, select
+from plan_kg.knowledge import RETRIEVAL_WIDTH, actionable, adapt, by_weight, concept_budget, room_of, select, task_room
 from plan_kg.retrieval import Pool
-from plan_kg.selection import programs_prompt
+from plan_kg.selection import display, programs_prompt
 from plan_kg.steps import write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import DEFAULT_TRANSLATOR, AdmissibleSteps, load_translator
@@ -49,12 +49,14 @@ class Settings:
     knowledge_translation: bool = True
     # Beyond the paper (docs/results.md measures each):
     knowledge: bool = True  # the knowledge prompt at all (hints in the prompt and among the candidates)
+    domain_hints: bool = True  # only hints the domain can act on; the room the graph places the task in
     selector: str = "score"  # a step selector plugin: score (choose among admissible steps) or generate
     retrieve: int = 3  # programs retrieved from the domain's pool as exemplars; 0: its hand-written one
     repeat_penalty: float = 1.0  # score: subtracted once per earlier use of a step
     length_stop: bool = True  # score: stop at the median length of the retrieved programs
     width: int = 8  # score: candidates scored in full each step (the likeliest first words)
     hints_in_prompt: bool = False  # score: the hints as a "Hints:" line too, not only as candidates
+    hint_bonus: float = 1.0  # score: added to a hint's score (a prior for knowledge over the programs)
     # Planning with the simulator (docs/execution.md): each chosen step runs in VirtualHome's evolving graph
     # before it is accepted, and one that fails gives way to the selector's next candidate.
     execute: bool = False
@@ -81,7 +83,7 @@ class Settings:
 
 
 # The paper's PLAN as this project first implemented it (the README's earlier tables).
-PRESETS = {"paper": {"selector": "generate", "retrieve": 0}}
+PRESETS = {"paper": {"selector": "generate", "retrieve": 0, "domain_hints": False}}
 
 
 @dataclass
@@ -124,6 +126,15 @@ def in_background(work: Callable[[], object]) -> Callable[[], object]:
 def _admissible(domain: Domain, translator_name: str | None, translator_model: str | None) -> AdmissibleSteps:
     # Keyed on the frozen Domain, so a second plan in the same process reuses the embedded step set.
     return AdmissibleSteps(domain.steps, load_translator(translator_name, translator_model))
+
+
+def opening_in(program: Example, room: str, rooms: tuple[str, ...]) -> Example:
+    """``program`` opening with a walk to ``room`` where it opens with a walk to another room: the graph says
+    where the task happens, the retrieved program how it goes."""
+    first = program.steps[0] if program.steps else ""
+    if first.lower().startswith("walk to ") and room_of(first[len("walk to "):], rooms) not in (None, room):
+        return replace(program, steps=[display(f"walk to {room}"), *program.steps[1:]])
+    return program
 
 
 class Planner:
@@ -217,7 +228,14 @@ class Planner:
             ranked = adapt(task, edges, self.translator, s.cosine_threshold, s.edge_threshold)
         else:
             ranked = by_weight(edges)
+        rooms = self.domain.rooms if s.domain_hints else ()
+        if s.domain_hints:
+            ranked = [a for a in ranked if actionable(a.edge, rooms)]
         kept = select(ranked, s.top_k, concept_budget(task, s.concept_ratio))
+        room, votes = None, {}
+        if rooms and seeds:
+            places = self.store.subgraph(seeds, relations=["AtLocation"], hops=1, top_k=4 * RETRIEVAL_WIDTH)
+            room, votes = task_room(places, seeds, rooms)
         lap("adaption")
 
         admissible = self.admissible()
@@ -229,11 +247,19 @@ class Planner:
             procedural = list(dict.fromkeys(a.edge.tail for a in kept))  # raw concept nodes
         translated = procedural
         if s.symbolic and s.knowledge_translation and admissible is not None and procedural:
-            translated = list(dict.fromkeys(m.step for m in admissible.match(procedural)))
+            matches = admissible.match(procedural)
+            if s.domain_hints:  # a hint whose nearest step is far from it is not that step
+                matches = [m for m in matches if m.score >= s.threshold]
+            translated = list(dict.fromkeys(m.step for m in matches))
+        walk = f"walk to {room}" if room else None
+        if walk and (admissible is None or walk in admissible.steps):
+            translated = [walk] + [hint for hint in translated if hint != walk]  # the opening walk first
         lap("knowledge_translation")
 
         if programs is None:
             programs = self.retrieve(task, s.retrieve) if s.retrieve and self.domain.programs else []
+        if room:
+            programs = [opening_in(program, room, rooms) for program in programs]
         if exemplar is None:
             exemplar = programs_prompt(programs) if programs else self.exemplar
         lap("exemplar_retrieval")
@@ -277,6 +303,8 @@ class Planner:
             "skipped_relations": skipped,
             "procedural_prompt": procedural,
             "admissible_prompt": translated,
+            "room": room,
+            "room_votes": votes,
             "exemplars": [p.task for p in programs],
             "steps": written.trace,
             "stop_reason": written.stop_reason,

@@ -5,14 +5,14 @@
   threshold or the model writes nothing.
 - ``score``: the model chooses among a shortlist of admissible steps instead of writing free text. The
   shortlist is the steps of the retrieved programs, the knowledge hints P^_G (candidates only, not prompt
-  text, unless ``hints_in_prompt``) and the domain's "Done". The
-  ``width`` candidates whose first word the model finds likeliest after the prompt (free: the prompt's own
-  pass gives it; ties go to the steps nearest the plan's position in the programs), and "Done", are scored
-  by their mean token log-probability (newline included, as one batch on the prompt's key/value cache, the
-  output layer restricted to the domain's words), less ``repeat_penalty`` for each time the plan already
-  holds the step; the rest rank after them. The plan stops when "Done" wins, or at the median length of the
-  retrieved programs (``length_stop``). Without retrieved programs (a domain with no pool) there is nothing
-  to choose among, and it writes the step as ``generate`` does.
+  text, unless ``hints_in_prompt``) and the domain's "Done". The ``width`` candidates whose first word the
+  model finds likeliest after the prompt (free: the prompt's own pass gives it; ties go to the steps nearest
+  the plan's position in the programs), and "Done", are scored by their mean token log-probability (newline
+  included, as one batch on the prompt's key/value cache, the output layer restricted to the domain's
+  words), less ``repeat_penalty`` for each time the plan already holds the step, plus ``hint_bonus`` for a
+  hint; the rest rank after them. The plan stops when "Done" wins, or at the median length of the retrieved
+  programs (``length_stop``). Without retrieved programs (a domain with no pool) there is nothing to choose
+  among, and it writes the step as ``generate`` does.
 
 A selector returns every candidate it scored, best first, so a caller that cannot carry a step out (an
 executor) can take the next one.
@@ -103,7 +103,8 @@ class ScoreSelector:
     name = "score"
 
     def __init__(self, repeat_penalty: float = 1.0, length_stop: bool = True, width: int = 8,
-                 hints_in_prompt: bool = False):
+                 hints_in_prompt: bool = False, hint_bonus: float = 0.0):
+        self.hint_bonus = hint_bonus
         self.repeat_penalty = repeat_penalty
         self.length_stop = length_stop
         self.width = width
@@ -173,7 +174,9 @@ class ScoreSelector:
             repeat = -self.repeat_penalty * steps.count(step)
             if i in scored:
                 mean = sum(scored[i]) / len(scored[i])
-                ranked.append(Scored(step, mean + repeat, {"source": source, "logprob": mean, "repeat": repeat}))
+                bonus = self.hint_bonus if source == "hint" else 0.0
+                parts = {"source": source, "logprob": mean, "repeat": repeat}
+                ranked.append(Scored(step, mean + repeat + bonus, {**parts, "bonus": bonus} if bonus else parts))
             else:  # not scored in full: after those that were, by their first word
                 parts = {"source": source, "first_word": first[i], "repeat": repeat}
                 rest.append(Scored(step, first[i] + repeat, parts))

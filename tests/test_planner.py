@@ -44,6 +44,14 @@ def test_watch_tv_plan_is_admissible_and_grounded(planner):
     }
 
 
+def test_watch_tv_walks_to_the_living_room_and_switches_on_the_tv(planner):
+    # The graph places a tv in the living room (the retrieved programs open in the home office) and its
+    # prerequisites switch it on.
+    plan = planner.plan("Watch TV")
+    assert plan.steps[0] == "walk to living_room" and plan.trace["room"] == "living_room"
+    assert {"switch on tv", "switch on television"} & set(plan.steps)
+
+
 def test_same_seed_same_plan():
     planner = Planner(seed=3, max_steps=4)
     assert planner.plan("Make coffee").steps == planner.plan("Make coffee").steps

@@ -8,12 +8,14 @@ import pytest
 from conftest import DATA
 
 from plan_kg import parsing, plugins
+from plan_kg.datasets import Example
 from plan_kg.domains import load_domain, read_steps
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import Candidate
 from plan_kg.kg.conceptnet import HOUSEHOLD_RELATIONS
 from plan_kg.kg.edges import Edge
-from plan_kg.knowledge import adapt, by_weight, concept_budget, select
+from plan_kg.knowledge import actionable, adapt, by_weight, concept_budget, room_of, select, task_room
+from plan_kg.planner import opening_in
 from plan_kg.steps import build_prompt, repeated_block, write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import AdmissibleSteps, load_translator
@@ -315,3 +317,33 @@ def test_packaged_tagger_agrees_with_nltks_own_model_on_task_titles(shared):
         agreement[name] = same / total
     # Measured when the tagger changed: 84.6 % of RobotHow's title tokens, 97.0 % of WikiHow's.
     assert agreement["robothow"] > 0.84 and agreement["wikihow"] > 0.96, agreement
+
+
+# Knowledge about the domain: rooms and actionable hints
+
+ROOMS = ("bathroom", "bedroom", "home_office", "kitchen", "living_room")
+
+
+def test_conceptnet_places_map_to_the_domain_rooms():
+    assert [room_of(text, ROOMS) for text in ("in live room", "livingroom", "living-room", "bedroom", "house")] == [
+        "living_room", "living_room", "living_room", "bedroom", None]
+
+
+def test_only_actionable_edges_and_room_locations_are_hints():
+    def edge(relation, tail):
+        return Edge("tv", relation, tail, 1.0, 1, "tv")
+
+    assert actionable(edge("HasPrerequisite", "switch tv on"), ROOMS)
+    assert not actionable(edge("HasPrerequisite", "have tv"), ROOMS)  # a state, not a step
+    assert not actionable(edge("HasPrerequisite", "television"), ROOMS)  # a bare concept
+    assert actionable(edge("AtLocation", "live room"), ROOMS) and not actionable(edge("AtLocation", "store"), ROOMS)
+    assert actionable(edge("AtLocation", "store"), ())  # a domain without rooms keeps every location
+
+
+def test_the_task_room_is_the_one_its_locations_name_most():
+    places = [Edge("tv", "AtLocation", tail, 1.0, 1, "tv") for tail in ("livingroom", "in live room", "bedroom")]
+    assert task_room(places, ["tv"], ROOMS) == ("living_room", {"living_room": 2, "bedroom": 1})
+    assert task_room(places[1:], ["tv"], ROOMS)[0] is None  # one vote each: no room
+    program = Example("p", "Watch movie", ["Walk to home office", "Find couch"])
+    assert opening_in(program, "living_room", ROOMS).steps == ["Walk to living room", "Find couch"]
+    assert opening_in(Example("q", "x", ["Find couch"]), "living_room", ROOMS).steps == ["Find couch"]

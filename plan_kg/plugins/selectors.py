@@ -10,10 +10,10 @@ def generate(**settings):
 
 
 def score(repeat_penalty: float = 1.0, length_stop: bool = True, width: int = 8, hints_in_prompt: bool = False,
-          **settings):
+          hint_bonus: float = 0.0, **settings):
     """Mean token log-probability of each shortlisted admissible step, less the repeat penalty."""
     return ScoreSelector(repeat_penalty=repeat_penalty, length_stop=length_stop, width=width,
-                         hints_in_prompt=hints_in_prompt)
+                         hints_in_prompt=hints_in_prompt, hint_bonus=hint_bonus)
 
 
 @hookimpl
