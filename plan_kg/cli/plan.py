@@ -138,18 +138,23 @@ def explain_plan(result) -> None:
         ["#", "generated", "admissible step", "score", "shortlist (score: parts)"],
         [
             [i, s["generated"] or "", s["step"] or "", "" if s["score"] is None else f"{s['score']:.2f}",
-             "\n".join(candidate_line(c) for c in s["candidates"])]
+             "\n".join(candidate_line(c) for c in s["candidates"][:EXPLAINED])]
             for i, s in enumerate(trace["steps"], 1)
         ],
     )
     console.print("Timings: " + ", ".join(f"{name} {seconds:.2f}s" for name, seconds in result.timings.items()))
 
 
+EXPLAINED = 5  # candidates shown per step (the trace keeps more)
+
+
 def candidate_line(candidate: dict) -> str:
-    """"find remote_control 0.42 (program, logprob -0.58, repeat -1.00)": a candidate and why it scored so."""
-    parts = [f"{key} {value:.2f}" if isinstance(value, float) else str(value)
-             for key, value in candidate.items() if key not in ("step", "score")]
-    return f"{candidate['step']} {candidate['score']:.2f} ({', '.join(parts)})"
+    """"find remote_control -1.58 (program: logprob -0.58, repeat -1.00)": a candidate and why it scored so."""
+    parts = [f"{key} {value:.2f}" for key, value in candidate.items()
+             if isinstance(value, float) and key not in ("score",) and value]
+    source = candidate.get("source", "")
+    why = f"{source}: {', '.join(parts)}" if source and parts else source or ", ".join(parts)
+    return f"{candidate['step']} {candidate['score']:.2f} ({why})"
 
 
 def add_to(app: typer.Typer) -> None:
