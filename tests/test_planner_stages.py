@@ -347,3 +347,15 @@ def test_the_task_room_is_the_one_its_locations_name_most():
     program = Example("p", "Watch movie", ["Walk to home office", "Find couch"])
     assert opening_in(program, "living_room", ROOMS).steps == ["Walk to living room", "Find couch"]
     assert opening_in(Example("q", "x", ["Find couch"]), "living_room", ROOMS).steps == ["Find couch"]
+
+
+def test_the_paper_preset_and_its_overrides():
+    from plan_kg.planner import Settings
+
+    paper = Settings.resolve("paper")
+    assert (paper.selector, paper.retrieve, paper.domain_hints) == ("generate", 0, False)
+    assert Settings.resolve("paper", retrieve=2).retrieve == 2  # a given option wins over the preset
+    default = Settings.resolve()
+    assert (default.selector, default.retrieve, default.knowledge) == ("score", 3, True)
+    with pytest.raises(PlanKGError, match="unknown preset 'gpt'; choose from: paper"):
+        Settings.resolve("gpt")
