@@ -164,8 +164,9 @@ def test_hf_reuses_the_key_value_cache_of_a_growing_prompt(tiny_gpt2):
 
         return count
 
-    hooks = [fresh.model.register_forward_pre_hook(counter("fresh"), with_kwargs=True)]
-    hooks.append(cached.model.register_forward_pre_hook(counter("cached"), with_kwargs=True))
+    # The backend runs the layers (base_model) itself and applies the output layer only where it needs logits.
+    hooks = [fresh.model.base_model.register_forward_pre_hook(counter("fresh"), with_kwargs=True)]
+    hooks.append(cached.model.base_model.register_forward_pre_hook(counter("cached"), with_kwargs=True))
     try:
         prompt = PROMPT
         for step in range(3, 7):
