@@ -7,8 +7,9 @@
    RobotHow tasks, ``--jobs 1`` and then ``--jobs 2``; the wall time of each whole command (model loads and
    scoring included) and their ratio; the plans of the two runs compared.
 2. HTTP backend: ``transformers serve`` on 127.0.0.1 (as tests/test_backends_openai.py starts it), serving the
-   converted Gemma 3 270M from plan-kg's model cache; PLAN through the "openai" backend on the first
-   ``--server-tasks`` tasks, ``--jobs 1`` and then ``--jobs 4`` against the same server.
+   converted Gemma 3 270M from plan-kg's model cache; PLAN through the "openai" backend (selector "generate":
+   the server gives no log-probabilities to score steps with) on the first ``--server-tasks`` tasks,
+   ``--jobs 1`` and then ``--jobs 4`` against the same server.
 
 Every command runs in a child process into a fresh --out folder, metric S-BLEU alone (scoring is not what is
 measured). The load average (``os.getloadavg``) is recorded before and after each command: on a machine
@@ -121,7 +122,13 @@ def main() -> None:
         server, base_url = start_server(model, scratch / "serve.log")
         try:
             remote = ("--backend", "openai", "--model", model)
-            env = {"OPENAI_BASE_URL": base_url}
+            # transformers serve gives no log-probabilities, so PLAN generates each step (selector "generate")
+            # instead of scoring the admissible ones; set in a home of its own, the models cache shared.
+            home = scratch / "server-home"
+            home.mkdir()
+            (home / "config.toml").write_text('[plan]\nselector = "generate"\n', encoding="utf-8")
+            env = {"OPENAI_BASE_URL": base_url, "PLAN_KG_HOME": str(home),
+                   "PLAN_KG_CACHE": str(config.cache_dir("models").parent)}
             one = evaluate(scratch / "server-1", args.data, args.server_tasks, 1, remote, env)
             many = evaluate(scratch / "server-n", args.data, args.server_tasks, args.server_jobs, remote, env)
             report["server"] = compare(one, many)

@@ -108,3 +108,12 @@ def test_ctrl_c_stops_every_worker_and_a_rerun_resumes(tiny_model, small_plans, 
     resumed = plans_of(out)
     assert len(resumed) == 8 and resumed[first]["steps"] == ["a mark"]
     assert json.loads(rerun.stdout)["summary"]["plan"]["tasks"] == 8
+
+
+def test_a_planner_that_cannot_be_built_in_the_workers_is_one_error_line(cli, tmp_path):
+    code, out, err = cli("evaluate", "--dataset", "robothow", "--data", DATA / "robothow", "--planner", "plan",
+                         "--backend", "no-such-backend", "--jobs", "2", "--limit", "2", "--out", tmp_path / "out",
+                         *FAST)
+    assert code == 1 and out == ""
+    assert err.startswith("Error: ") and "no-such-backend" in err and err.count("\n") == 1
+    assert (tmp_path / "out" / "plans.jsonl").read_text(encoding="utf-8") == ""
