@@ -252,8 +252,6 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
                 if progress:
                     progress(len(finished), len(todo), f"{record['planner']}: {record['task']}")
 
-            if progress:
-                progress(0, len(todo), f"starting {min(options.jobs, len(todo))} workers")
             workers.run(options.jobs, _worker_planners, (dataset, options), _worker_task, todo, arrived)
         else:
             planners = Planners(dataset, options)
