@@ -192,3 +192,32 @@ def test_import_from_a_url_resumes_a_partial_download(cli, tmp_path, plan_kg_hom
     assert result["rows_read"] == 764
     code, _, err = cli("import", "conceptnet", f"{http_server}/no-such.csv", "--db", tmp_path / "cn.sqlite")
     assert code == 1 and err.startswith("Error: cannot download") and "404" in err
+
+
+def test_processes_opening_a_fresh_home_at_once_all_read_the_starter_graph(plan_kg_home, tmp_path):
+    # As `evaluate --jobs N` does on a first run: N workers open the default store of an empty home together.
+    import subprocess
+    import sys
+
+    from plan_kg.kg.sqlite import SqliteStore
+
+    SqliteStore().close()  # builds the starter graph into the cache, so the processes race on the copy alone
+    (plan_kg_home / "conceptnet.sqlite").unlink()
+    for suffix in ("-wal", "-shm"):
+        (plan_kg_home / f"conceptnet.sqlite{suffix}").unlink(missing_ok=True)
+    go = tmp_path / "go"
+    reader = (
+        "import os, sys, time\n"
+        "from plan_kg.kg.sqlite import SqliteStore\n"
+        f"while not os.path.exists({str(go)!r}): time.sleep(0.001)\n"
+        "store = SqliteStore()\n"
+        "for _ in range(20): n = store.stats()['edges']\n"
+        "print(n)\n"
+    )
+    runs = [subprocess.Popen([sys.executable, "-c", reader], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True) for _ in range(6)]
+    go.touch()
+    results = [run.communicate(timeout=120) for run in runs]
+    assert all(run.returncode == 0 for run in runs), [err for _, err in results]
+    assert len({out for out, _ in results}) == 1 and int(results[0][0]) > 50000
+    assert not list(plan_kg_home.glob("*.tmp"))

@@ -262,7 +262,14 @@ def _install_starter(path: Path) -> None:
         store._db.execute("PRAGMA journal_mode=DELETE")  # one self-contained file to copy
         store.close()
         os.replace(scratch, built)
-    # Copied under a temporary name and renamed, so a concurrent first open never sees half a file.
+    # Copied under a temporary name and linked into place, so a concurrent first open never sees half a file;
+    # a link, not a rename, because a rename would replace a file another process already has open (its WAL
+    # then belongs to a file that is gone: "disk I/O error"). The first link wins, the others drop their copy.
     scratch = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     shutil.copyfile(built, scratch)
-    os.replace(scratch, path)
+    try:
+        os.link(scratch, path)
+    except FileExistsError:
+        pass
+    finally:
+        scratch.unlink()
