@@ -5,6 +5,7 @@ of the steps, so RobotHow's 47,523 actions are embedded once per machine, not on
 """
 
 import hashlib
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -99,9 +100,11 @@ class AdmissibleSteps:
         many = len(self.steps) > 2000
         # RobotHow writes objects as living_room; the model reads words.
         vectors = self.translator.embed([step.replace("_", " ") for step in self.steps], progress=many)
-        temporary = path.with_suffix(".tmp.npy")
+        # A name of this process's own, then an atomic rename: neither a crash nor a second process embedding
+        # the same steps at once (evaluate --jobs) can leave a half-written cache.
+        temporary = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npy")
         np.save(temporary, vectors)
-        temporary.replace(path)  # atomic: a crash never leaves a half-written cache
+        temporary.replace(path)
         return vectors
 
     def match(self, texts: Sequence[str]) -> list[Match]:
