@@ -1,8 +1,11 @@
 """The local generation backends: tiny GPT-2 and BART built here and loaded from disk, and a real packaged model."""
 
+import json
+import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -110,14 +113,57 @@ def test_hf_greedy_matches_transformers_generate(tiny_gpt2):
     backend = plugins.get("backends", "hf")(model=tiny_gpt2)
     [[candidate]] = backend.generate([PROMPT], greedy())
     # The same model through transformers' own generate(): same tokens, and our score is their mean log-probability.
-    ids = backend.tokenizer(PROMPT, return_tensors="pt")["input_ids"]
+    from transformers import AutoTokenizer
+
+    tokenizer = AutoTokenizer.from_pretrained(tiny_gpt2)  # transformers' own, not the backend's PlainTokenizer
+    ids = tokenizer(PROMPT, return_tensors="pt")["input_ids"]
     out = backend.model.generate(
         ids, max_new_tokens=12, do_sample=False, output_logits=True, return_dict_in_generate=True, pad_token_id=0
     )
     new = out.sequences[0, ids.shape[1] :]
-    assert candidate.text == backend.tokenizer.decode(new, skip_special_tokens=True)
+    assert candidate.text == tokenizer.decode(new, skip_special_tokens=True)
     logprobs = torch.stack(out.logits, dim=1)[0].log_softmax(-1).gather(1, new[:, None])[:, 0]
     assert candidate.logprob == pytest.approx(float(logprobs.mean()), abs=1e-4)
+
+
+TOKENIZER_TEXTS = [PROMPT, "Task: Watch TV\nStep 1: walk to living_room\nStep 2:", "", " ", "  two  spaces\t\n",
+                   "schäle die Kartoffel 🥔", "<bos> written out", "Done\n\n", "x" * 300]
+
+
+@pytest.mark.parametrize("model", ["tiny-gpt2", "gemma-3-270m", "smollm2-135m"])
+def test_plain_tokenizer_gives_the_ids_and_texts_of_transformers_tokenizer(model, tiny_gpt2):
+    from transformers import AutoTokenizer
+
+    from plan_kg.backends.huggingface import PlainTokenizer
+
+    if model != "tiny-gpt2" and not models.is_installed(model):
+        pytest.skip(f"{model} is not installed")
+    folder = Path(tiny_gpt2 if model == "tiny-gpt2" else models.resolve(model))
+    plain, library = PlainTokenizer.read(folder), AutoTokenizer.from_pretrained(folder)
+    assert plain is not None
+    for special in (True, False):
+        assert plain(TOKENIZER_TEXTS, add_special_tokens=special) == \
+            {"input_ids": library(TOKENIZER_TEXTS, add_special_tokens=special)["input_ids"]}
+        for text in TOKENIZER_TEXTS:
+            ids = library(text, add_special_tokens=special)["input_ids"]
+            assert plain(text, add_special_tokens=special)["input_ids"] == ids
+            for skip in (True, False):
+                assert plain.decode(ids, skip_special_tokens=skip) == library.decode(ids, skip_special_tokens=skip)
+    assert (plain.bos_token_id, plain.eos_token_id, plain.pad_token_id) == \
+        (library.bos_token_id, library.eos_token_id, library.pad_token_id)
+
+
+def test_a_tokenizer_config_with_more_settings_gets_transformers_tokenizer(tiny_gpt2, tmp_path):
+    from plan_kg.backends.huggingface import PlainTokenizer
+
+    folder = tmp_path / "model"
+    shutil.copytree(tiny_gpt2, folder)
+    settings = json.loads((folder / "tokenizer_config.json").read_text(encoding="utf-8"))
+    assert PlainTokenizer.read(folder) is not None
+    (folder / "tokenizer_config.json").write_text(json.dumps({**settings, "add_bos_token": True}), encoding="utf-8")
+    assert PlainTokenizer.read(folder) is None
+    backend = plugins.get("backends", "hf")(model=str(folder))
+    assert not isinstance(backend.tokenizer, PlainTokenizer)
 
 
 def test_hf_stops_at_the_first_stop_string(tiny_gpt2):
