@@ -1,6 +1,7 @@
 """The planner's stages one by one: parsing, adaption, the symbolic executor, the step loop, domains."""
 
 import json
+import shutil
 from collections import Counter
 
 import numpy as np
@@ -241,6 +242,35 @@ class CountingTranslator:
         return self.real.embed(texts)
 
 
+def test_the_packaged_model_gives_the_vectors_sentence_transformers_gives(translator):
+    from sentence_transformers import SentenceTransformer
+
+    from plan_kg.translate import packaged_minilm_path, usual_pipeline
+
+    assert usual_pipeline(packaged_minilm_path()) == "mean" and not hasattr(translator.model, "encode")
+    long = " ".join(["put the clean plates back on the kitchen shelf"] * 60)  # past the 256-token cut
+    texts = ["walk to living_room", "Watch TV", "", "schäle die Kartoffel", long, "grab remote control"] * 5
+    library = SentenceTransformer(packaged_minilm_path(), device="cpu")
+    expected = library.encode(texts, batch_size=4, normalize_embeddings=True, convert_to_numpy=True)
+    assert np.abs(translator.embed(texts) - expected).max() < 1e-5
+    assert np.abs(translator.embed(texts, progress=True) - expected).max() < 1e-5
+
+
+def test_other_pipelines_load_through_sentence_transformers(tmp_path):
+    from plan_kg.translate import SentenceTransformerTranslator, packaged_minilm_path, usual_pipeline
+
+    model = tmp_path / "max-pooled"
+    shutil.copytree(packaged_minilm_path(), model)
+    pooling = json.loads((model / "1_Pooling" / "config.json").read_text(encoding="utf-8"))
+    pooling.update(pooling_mode_mean_tokens=False, pooling_mode_max_tokens=True)
+    (model / "1_Pooling" / "config.json").write_text(json.dumps(pooling), encoding="utf-8")
+    assert usual_pipeline(str(model)) is None and usual_pipeline(str(tmp_path)) is None  # no modules.json there
+    translator = SentenceTransformerTranslator(str(model))
+    assert hasattr(translator.model, "encode")  # the library's own model
+    vectors = translator.embed(["open fridge", "grab milk"])
+    assert vectors.shape == (2, 384) and np.allclose(np.linalg.norm(vectors, axis=1), 1.0, atol=1e-5)
+
+
 def test_admissible_embeddings_are_cached_on_disk(translator, tmp_path, monkeypatch):
     monkeypatch.setenv("PLAN_KG_CACHE", str(tmp_path))  # an empty cache, whatever earlier runs left in the shared one
     counting = CountingTranslator(translator)
@@ -252,6 +282,24 @@ def test_admissible_embeddings_are_cached_on_disk(translator, tmp_path, monkeypa
     AdmissibleSteps(["open fridge", "grab milk"], counting)  # other content, other key
     assert counting.calls == 2
     assert second.match(["get the milk"])[0].step == "grab milk"
+
+
+def test_the_packaged_domain_ships_its_embeddings(translator, tmp_path, monkeypatch):
+    from plan_kg.translate import PACKAGED_EMBEDDINGS, embed_steps, embeddings_name
+
+    monkeypatch.setenv("PLAN_KG_CACHE", str(tmp_path))  # nothing cached: the vectors must come from the package
+    steps = load_domain("robothow").steps
+    name = embeddings_name(list(dict.fromkeys(steps)), translator.model_id)
+    assert [path.name for path in PACKAGED_EMBEDDINGS.glob("*.npy")] == [name], \
+        "rebuild them: python scripts/build_packaged_embeddings.py"
+    counting = CountingTranslator(translator)
+    admissible = AdmissibleSteps(steps, counting)
+    assert counting.calls == 0 and admissible.vectors.dtype == np.float32
+    assert not list(tmp_path.rglob("*.npy"))  # read from the package, not copied into the cache
+    sample = np.random.default_rng(0).choice(len(admissible.steps), 64, replace=False)
+    fresh = embed_steps([admissible.steps[i] for i in sample], translator)
+    assert np.abs(admissible.vectors[sample] - fresh).max() < 1e-3  # float16's rounding, nothing more
+    assert admissible.match(["switch on the television"])[0].step == "switch on television"
 
 
 # Domains
