@@ -25,8 +25,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from plan_kg.backends import models  # noqa: E402
-from plan_kg.backends.huggingface import CausalLM, set_threads  # noqa: E402
+from plan_kg.backends.huggingface import CausalLM  # noqa: E402
 from plan_kg.generation import GenerationOptions  # noqa: E402
+from plan_kg.loading import set_threads  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data" / "robothow"
 EXEMPLAR_TASK = "Change TV channels"

@@ -22,13 +22,12 @@ sys.path.insert(0, str(ROOT))
 from plan_kg import baselines, plugins  # noqa: E402
 from plan_kg.evaluation import Options, evaluate  # noqa: E402
 from plan_kg.metrics import METRICS  # noqa: E402
-from plan_kg.translate import load_translator  # noqa: E402
 
 
 def metric_speed() -> None:
-    data = plugins.get("datasets", "robothow")()
+    data = plugins.dataset("robothow")
     tasks = data.tasks()
-    pool = baselines.Pool(data.programs(), load_translator())
+    pool = baselines.Pool(data.programs(), plugins.translator())
     predictions = [baselines.nearest_task(example, pool)["steps"] for example in tasks]
     references = [example.steps for example in tasks]
     for name, metric in METRICS.items():

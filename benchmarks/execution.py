@@ -44,7 +44,7 @@ def main() -> None:
     parser.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "robothow"),
                         help="RobotHow folder of the PLAN release layout")
     args = parser.parse_args()
-    data = plugins.get("datasets", "robothow")(data_dir=args.data)
+    data = plugins.dataset("robothow", args.data)
     tasks = data.tasks()
     print(f"load average {os.getloadavg()[0]:.2f} at the start")
 

@@ -122,7 +122,7 @@ def main() -> None:
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("PLAN_KG_PLUGINS", "")
-    from plan_kg.kg import open_store
+    from plan_kg import plugins
 
     generated = args.out / f"generated-{args.edges}-v2.tsv"
     if not generated.exists():
@@ -138,7 +138,7 @@ def main() -> None:
 
     for name, source in (("cn100k", CN100K), (f"generated-{args.edges}", generated)):
         report["reader"][name] = reader_only(source)
-        store = open_store("sqlite", db=scratch / f"{name}.sqlite")
+        store = plugins.store("sqlite", db=scratch / f"{name}.sqlite")
         report["sqlite"][name] = {"import": timed_import(store, source), "subgraph": latency(store, seeds_of(source))}
         store.close()
         print(name, "sqlite", json.dumps(report["sqlite"][name]), flush=True)
@@ -159,7 +159,7 @@ def main() -> None:
             sources.append((f"generated-{args.bolt_edges}", part))
         sources.append(("cn100k-warm", CN100K))
         for name, source in sources:
-            store = open_store("neo4j", **options)
+            store = plugins.store("neo4j", **options)
             store.clear()
             imported = timed_import(store, source)
             report["bolt"][name] = {"import": imported, "subgraph": latency(store, seeds_of(source))}

@@ -18,10 +18,10 @@ from plan_kg import config
 from plan_kg.datasets import ChainExemplar, Example, format_program
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import GenerationOptions
+from plan_kg.protocols import Admissible
 from plan_kg.retrieval import Pool
 from plan_kg.selection import MAX_NEW_TOKENS, build_prompt
 from plan_kg.steps import write_plan
-from plan_kg.translate import AdmissibleSteps
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class LLMaPSettings:
         return cls(**{name: config.setting("llmap", name, None, value) for name, value in vars(cls()).items()})
 
 
-def vanilla(example: Example, backend, admissible: AdmissibleSteps, *, done="Done", seed=0, **limits) -> dict:
+def vanilla(example: Example, backend, admissible: Admissible, *, done="Done", seed=0, **limits) -> dict:
     written = write_plan(example.task, backend, admissible, [], exemplar=None, done=done, seed=seed, **limits)
     return {"steps": written.steps, "trace": {"steps": written.trace, "stop_reason": written.stop_reason}}
 
@@ -63,7 +63,7 @@ def chain(example: Example, backend, admissible, exemplars: list[ChainExemplar],
                                               "stop_reason": written.stop_reason}}
 
 
-def llmap(example: Example, backend, admissible: AdmissibleSteps | None, exemplar: Example | None, *,
+def llmap(example: Example, backend, admissible: Admissible | None, exemplar: Example | None, *,
           settings: LLMaPSettings | None = None, max_steps: int = 20, done: str = "Done", seed: int = 0) -> dict:
     """Huang et al.'s loop: sample, translate, score, keep the best; stop below the cutoff."""
     if admissible is None:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from importlib.resources import files
 from pathlib import Path
 
-from plan_kg import config, plugins
+from plan_kg import config
 from plan_kg.datasets import Example
 from plan_kg.errors import PlanKGError
 from plan_kg.retrieval import read_programs
@@ -103,12 +103,6 @@ def open_domain(steps_file=None) -> Domain:
     return Domain("open", None)
 
 
-def load_domain(name_or_path: str, steps_file: str | Path | None = None) -> Domain:
-    """A registered domain by name, or a JSON / text list of steps by path."""
-    registry = plugins.registry()
-    if name_or_path in registry.things["domains"]:
-        return registry.get("domains", name_or_path)(steps_file=steps_file)
-    path = Path(name_or_path)
-    if path.suffix.lower() in (".json", ".txt") or path.exists():
-        return Domain(path.stem, tuple(read_steps(path)))
-    return registry.get("domains", name_or_path)  # raises: unknown domain, with the valid names
+def from_file(path: str | Path) -> Domain:
+    """A domain of the steps in a JSON / text file (``read_steps``), named after the file."""
+    return Domain(Path(path).stem, tuple(read_steps(path)))

@@ -92,11 +92,9 @@ class Planners:
         self._pool = None
 
     def translator(self):
-        from plan_kg.translate import load_translator
-
         if self._translator is None:
-            self._translator = load_translator(config.setting("plan", "translator", None),
-                                               config.setting("plan", "translator_model", None))
+            self._translator = plugins.translator(config.setting("plan", "translator", None),
+                                                  config.setting("plan", "translator_model", None))
         return self._translator
 
     def pool(self):
@@ -115,7 +113,7 @@ class Planners:
                                if (self.dataset.data_dir / name).exists()), None)
             if steps_file is None:
                 raise PlanKGError(f"dataset folder {self.dataset.data_dir} has no actions.json or steps.json")
-            domain = self.dataset.name if self.dataset.name in plugins.registry().things["domains"] else str(steps_file)
+            domain = self.dataset.name if plugins.registered("domains", self.dataset.name) else str(steps_file)
             self._base = Planner(backend=self.options.backend, model=self.options.model, domain=domain,
                                  steps_file=str(steps_file), seed=self.options.seed)
             self._base.admissible()  # embeds the steps once (cached on disk)
@@ -220,9 +218,9 @@ def _check_run(out: Path, meta: dict) -> None:
 
 def evaluate(options: Options, progress: Callable[[int, int, str], None] | None = None) -> dict:
     """Run every planner on every task not yet finished in ``options.out``; return the summary."""
-    dataset = plugins.get("datasets", options.dataset)(data_dir=options.data_dir)
+    dataset = plugins.dataset(options.dataset, options.data_dir)
     names = planner_names(options)
-    metrics = {name: plugins.get("metrics", name) for name in options.metrics}
+    metrics = {name: plugins.metric(name) for name in options.metrics}
     examples = select_tasks(dataset, options.setting, options.seed, options.constructed)[: options.limit]
     out = Path(options.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -21,6 +21,22 @@ import numpy as np
 
 from plan_kg.kg.edges import Edge
 
+# The relations that PLAN keeps for procedural planning; the starter graph holds these alone.
+HOUSEHOLD_RELATIONS = (
+    "AtLocation",
+    "UsedFor",
+    "CapableOf",
+    "Causes",
+    "CausesDesire",
+    "HasPrerequisite",
+    "HasSubevent",
+    "HasFirstSubevent",
+    "HasLastSubevent",
+    "MotivatedByGoal",
+    "Synonym",
+    "LocatedNear",
+)
+
 RETRIEVAL_WIDTH = 50
 
 

@@ -21,16 +21,24 @@ from functools import lru_cache
 
 from plan_kg import config, parsing, plugins
 from plan_kg.datasets import Example
-from plan_kg.domains import Domain, load_domain
+from plan_kg.domains import Domain
 from plan_kg.errors import PlanKGError
-from plan_kg.kg import open_store
-from plan_kg.kg.conceptnet import HOUSEHOLD_RELATIONS
-from plan_kg.knowledge import RETRIEVAL_WIDTH, actionable, adapt, by_weight, concept_budget, room_of, select, task_room
+from plan_kg.knowledge import (
+    HOUSEHOLD_RELATIONS,
+    RETRIEVAL_WIDTH,
+    actionable,
+    adapt,
+    by_weight,
+    concept_budget,
+    room_of,
+    select,
+    task_room,
+)
 from plan_kg.retrieval import Pool
 from plan_kg.selection import display, programs_prompt
 from plan_kg.steps import write_plan
 from plan_kg.symbolic import structure
-from plan_kg.translate import DEFAULT_TRANSLATOR, AdmissibleSteps, load_translator
+from plan_kg.translate import AdmissibleSteps
 
 
 @dataclass
@@ -125,7 +133,7 @@ def in_background(work: Callable[[], object]) -> Callable[[], object]:
 @lru_cache(maxsize=4)
 def _admissible(domain: Domain, translator_name: str | None, translator_model: str | None) -> AdmissibleSteps:
     # Keyed on the frozen Domain, so a second plan in the same process reuses the embedded step set.
-    return AdmissibleSteps(domain.steps, load_translator(translator_name, translator_model))
+    return AdmissibleSteps(domain.steps, plugins.translator(translator_name, translator_model))
 
 
 def opening_in(program: Example, room: str, rooms: tuple[str, ...]) -> Example:
@@ -158,14 +166,14 @@ class Planner:
         self.seed = seed
         parsing.check_tagger()
         # Names are checked before any model loads, so a typo fails in a second, not after a minute.
-        backend_factory = plugins.get("backends", config.setting("plan", "backend", backend, "hf"))
-        self.translator_name = config.setting("plan", "translator", translator, DEFAULT_TRANSLATOR)
-        plugins.get("translators", self.translator_name)
+        backend_factory = plugins.backend_factory(config.setting("plan", "backend", backend))
+        self.translator_name = config.setting("plan", "translator", translator, plugins.DEFAULT_TRANSLATOR)
+        plugins.check_translator(self.translator_name)
         self.translator_model = config.setting("plan", "translator_model", translator_model)
-        self.domain = load_domain(config.setting("plan", "domain", domain, "robothow"), steps_file)
+        self.domain = plugins.domain(config.setting("plan", "domain", domain, "robothow"), steps_file)
         self.exemplar = self.domain.exemplar if exemplar else None
-        self.store = open_store(store, **(store_options or {}))
-        self.translator = load_translator(self.translator_name, self.translator_model)
+        self.store = plugins.store(store, **(store_options or {}))
+        self.translator = plugins.translator(self.translator_name, self.translator_model)
         # The domain's steps are embedded (first run) or read from the cache while the language model loads.
         # Only this overlaps, after one embedding here has done the translator's own lazy imports: importing
         # transformers from two threads at once can fail in its lazy module.
@@ -173,15 +181,15 @@ class Planner:
         admissible = in_background(self.admissible)
         self.backend = backend_factory(model=config.setting("plan", "model", model), **(backend_options or {}))
         admissible()
-        self.operators = plugins.registry().things["relation_operators"]
-        self.selector = plugins.get("step_selectors", self.settings.selector)(**asdict(self.settings))
+        self.operators = plugins.relation_operators()
+        self.selector = plugins.step_selector(self.settings.selector, **asdict(self.settings))
         self._pool = None
 
     def with_settings(self, **changes) -> "Planner":
         """A planner sharing this one's models and store, with some settings changed (ablations, presets)."""
         other = copy.copy(self)
         other.settings = replace(self.settings, **changes)
-        other.selector = plugins.get("step_selectors", other.settings.selector)(**asdict(other.settings))
+        other.selector = plugins.step_selector(other.settings.selector, **asdict(other.settings))
         return other
 
     def retrieve(self, task: str, k: int) -> list[Example]:

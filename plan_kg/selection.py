@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import GenerationOptions
-from plan_kg.translate import AdmissibleSteps
+from plan_kg.protocols import Admissible, Backend
 
 MAX_NEW_TOKENS = 24  # a step is about 8 tokens; this leaves room and bounds a runaway line
 ALTERNATIVES = 5  # nearest admissible steps the generate selector ranks for a line
@@ -51,8 +51,8 @@ class StepContext:
     """What a selector knows about the plan being written; ``programs`` are retrieved, most similar last."""
 
     task: str
-    backend: object
-    admissible: AdmissibleSteps | None
+    backend: Backend
+    admissible: Admissible | None
     knowledge: list[str]
     exemplar: str | None = None
     programs: list = field(default_factory=list)  # plan_kg.datasets.Example

@@ -13,8 +13,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from plan_kg.protocols import Admissible, Backend, StepSelector
 from plan_kg.selection import GenerateSelector, StepContext, build_prompt
-from plan_kg.translate import AdmissibleSteps
 
 __all__ = ["Written", "build_prompt", "repeated_block", "write_plan"]
 
@@ -39,13 +39,13 @@ class Written:
 
 def write_plan(
     task: str,
-    backend,
-    admissible: AdmissibleSteps | None,
+    backend: Backend,
+    admissible: Admissible | None,
     knowledge: list[str],
     *,
     exemplar: str | None = None,
     programs: list | None = None,
-    selector=None,
+    selector: StepSelector | None = None,
     max_steps: int = 20,
     threshold: float = 0.7,
     seed: int | None = 0,

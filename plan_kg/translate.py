@@ -9,14 +9,13 @@ import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from plan_kg import config, plugins
+from plan_kg import config
+from plan_kg.protocols import Translator
 
-DEFAULT_TRANSLATOR = "sentence-transformers"
 # Embeddings shipped with the package, named as in the cache (see AdmissibleSteps.cache_name).
 PACKAGED_EMBEDDINGS = Path(__file__).parent / "data" / "embeddings"
 
@@ -40,7 +39,7 @@ class SentenceTransformerTranslator:
     name = "sentence-transformers"
 
     def __init__(self, model: str | None = None, batch_size: int = 256):
-        from plan_kg.backends.huggingface import quiet_loading
+        from plan_kg.loading import quiet_loading
 
         self.model_id = model or "all-MiniLM-L6-v2"
         path = packaged_minilm_path() if model in (None, "all-MiniLM-L6-v2") else model
@@ -132,12 +131,6 @@ def _read_json(path: Path):
         return {}
 
 
-@lru_cache(maxsize=8)
-def load_translator(name: str | None = None, model: str | None = None):
-    """The translator plugin ``name`` with ``model``, loaded once per process."""
-    return plugins.get("translators", name or DEFAULT_TRANSLATOR)(model=model)
-
-
 def cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cosine similarities of the rows of ``a`` with the rows of ``b`` (both L2-normalised)."""
     return a @ b.T
@@ -163,7 +156,7 @@ def embed_steps(steps: Sequence[str], translator) -> np.ndarray:
 class AdmissibleSteps:
     """An admissible step set and its embeddings (cached on disk)."""
 
-    def __init__(self, steps: Sequence[str], translator):
+    def __init__(self, steps: Sequence[str], translator: Translator):
         self.steps = list(dict.fromkeys(steps))  # unique, order kept, so ties resolve the same way
         self.translator = translator
         self.vectors = self._load_or_embed()

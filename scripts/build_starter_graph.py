@@ -1,6 +1,6 @@
 """Build plan-kg's packaged starter graph from ConceptNet-100K (../shared/data/conceptnet/cn100k.tsv).
 
-Keeps the household relations (plan_kg.kg.conceptnet.HOUSEHOLD_RELATIONS), normalises the texts, drops
+Keeps the household relations (plan_kg.knowledge.HOUSEHOLD_RELATIONS), normalises the texts, drops
 repeats and writes sorted triples to plan_kg/data/starter-graph.tsv.gz (a gzip with no timestamp, so the
 same input gives the same bytes). Run: python scripts/build_starter_graph.py [CN100K_TSV]
 """
@@ -9,8 +9,9 @@ import gzip
 import sys
 from pathlib import Path
 
-from plan_kg.kg.conceptnet import HOUSEHOLD_RELATIONS, ConceptNetReader
+from plan_kg.kg.conceptnet import ConceptNetReader
 from plan_kg.kg.concepts import normalize
+from plan_kg.knowledge import HOUSEHOLD_RELATIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT.parent / "shared" / "data" / "conceptnet" / "cn100k.tsv"

@@ -101,7 +101,7 @@ def greedy(max_new_tokens=12, stop=()):
 
 
 def test_builtin_backends_registered_without_importing_torch():
-    assert {"hf", "bart", "openai"} <= set(plugins.registry().names("backends"))
+    assert {"hf", "bart", "openai"} <= set(plugins.names("backends"))
     code = "import sys, plan_kg.plugins as p; p.registry(); print(sorted({'torch', 'transformers'} & set(sys.modules)))"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.stdout.strip() == "[]", result.stderr
@@ -110,7 +110,7 @@ def test_builtin_backends_registered_without_importing_torch():
 def test_hf_greedy_matches_transformers_generate(tiny_gpt2):
     import torch
 
-    backend = plugins.get("backends", "hf")(model=tiny_gpt2)
+    backend = plugins.backend("hf", model=tiny_gpt2)
     [[candidate]] = backend.generate([PROMPT], greedy())
     # The same model through transformers' own generate(): same tokens, and our score is their mean log-probability.
     from transformers import AutoTokenizer
@@ -167,7 +167,7 @@ def test_a_tokenizer_config_with_more_settings_gets_transformers_tokenizer(tiny_
 
 
 def test_hf_stops_at_the_first_stop_string(tiny_gpt2):
-    backend = plugins.get("backends", "hf")(model=tiny_gpt2)
+    backend = plugins.backend("hf", model=tiny_gpt2)
     [[free]] = backend.generate([PROMPT], greedy())
     assert len(free.text) >= 4
     stop = free.text[2:4]
@@ -177,7 +177,7 @@ def test_hf_stops_at_the_first_stop_string(tiny_gpt2):
 
 
 def test_hf_samples_are_seeded_and_batched(tiny_gpt2):
-    backend = plugins.get("backends", "hf")(model=tiny_gpt2)
+    backend = plugins.backend("hf", model=tiny_gpt2)
     options = GenerationOptions(n=10, max_new_tokens=8, temperature=1.0, stop=(), seed=7)
     [first] = backend.generate([PROMPT], options)
     [again] = backend.generate([PROMPT], options)
@@ -192,15 +192,15 @@ def test_hf_samples_are_seeded_and_batched(tiny_gpt2):
 
 
 def test_hf_several_prompts_in_one_call(tiny_gpt2):
-    backend = plugins.get("backends", "hf")(model=tiny_gpt2)
+    backend = plugins.backend("hf", model=tiny_gpt2)
     other = "Task: Wash dishes\nStep 1:"
     both = backend.generate([PROMPT, other], greedy())
     assert both == [backend.generate([PROMPT], greedy())[0], backend.generate([other], greedy())[0]]
 
 
 def test_hf_reuses_the_key_value_cache_of_a_growing_prompt(tiny_gpt2):
-    fresh = plugins.get("backends", "hf")(model=tiny_gpt2, reuse_cache=False)
-    cached = plugins.get("backends", "hf")(model=tiny_gpt2)
+    fresh = plugins.backend("hf", model=tiny_gpt2, reuse_cache=False)
+    cached = plugins.backend("hf", model=tiny_gpt2)
     assert fresh is not cached
     fed = {"fresh": 0, "cached": 0}  # tokens each model was given to read
 
@@ -228,16 +228,16 @@ def test_hf_reuses_the_key_value_cache_of_a_growing_prompt(tiny_gpt2):
 
 
 def test_one_instance_per_model_and_options(tiny_gpt2):
-    factory = plugins.get("backends", "hf")
+    factory = plugins.backend_factory("hf")
     assert factory(model=tiny_gpt2) is factory(model=tiny_gpt2)
     assert factory(model=tiny_gpt2) is not factory(model=tiny_gpt2, reuse_cache=False)
 
 
 def test_unknown_model_is_an_error_users_can_act_on(tmp_path):
     with pytest.raises(PlanKGError, match="cannot load model"):
-        plugins.get("backends", "hf")(model=str(tmp_path / "no-such-model"))
+        plugins.backend("hf", model=str(tmp_path / "no-such-model"))
     with pytest.raises(PlanKGError, match="GGUF file not found"):
-        plugins.get("backends", "hf")(model=str(tmp_path / "missing.gguf"))
+        plugins.backend("hf", model=str(tmp_path / "missing.gguf"))
 
 
 def test_finish_scores_only_the_tokens_kept():
@@ -253,7 +253,7 @@ def test_finish_scores_only_the_tokens_kept():
 def test_bart_infills_after_the_prompt(tiny_bart):
     import torch
 
-    backend = plugins.get("backends", "bart")(model=tiny_bart)
+    backend = plugins.backend("bart", model=tiny_bart)
     [[candidate]] = backend.generate([PROMPT], greedy(max_new_tokens=8))
     # By hand, with no cache and no generate(): the encoder reads prompt + <mask>, the decoder continues the prompt.
     tokenizer, model = backend.tokenizer, backend.model
@@ -274,7 +274,7 @@ def test_bart_infills_after_the_prompt(tiny_bart):
 
 
 def test_bart_samples(tiny_bart):
-    backend = plugins.get("backends", "bart")(model=tiny_bart)
+    backend = plugins.backend("bart", model=tiny_bart)
     options = GenerationOptions(n=5, max_new_tokens=6, temperature=1.0, stop=("\n",), seed=3)
     [first], [again] = backend.generate([PROMPT], options), backend.generate([PROMPT], options)
     assert len(first) == 5 and first == again
@@ -295,7 +295,7 @@ def test_smollm2_file_found_without_importing_its_package(tmp_path):
 @pytest.mark.slow
 def test_packaged_gemma_end_to_end():
     """The default model: GGUF from its PyPI package, converted once, then a plan step and ten samples."""
-    backend = plugins.get("backends", "hf")()
+    backend = plugins.backend("hf")
     assert backend.model_name == "gemma-3-270m"
     assert (models.cache_dir("models") / "gemma-3-270m" / "model.safetensors").exists()
     [[step]] = backend.generate([PROMPT], GenerationOptions(n=1, max_new_tokens=24, temperature=0, stop=("\n",)))

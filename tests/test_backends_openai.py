@@ -60,8 +60,8 @@ def served_model(tmp_path_factory):
 
 def test_completions_match_the_local_backend(served_model):
     model, base_url = served_model
-    remote = plugins.get("backends", "openai")(model=model, base_url=base_url, chat=False)
-    local = plugins.get("backends", "hf")(model=model)
+    remote = plugins.backend("openai", model=model, base_url=base_url, chat=False)
+    local = plugins.backend("hf", model=model)
     options = GenerationOptions(n=1, max_new_tokens=8, temperature=0, stop=())
     [[answer]] = remote.generate([PROMPT], options)
     [[expected]] = local.generate([PROMPT], options)
@@ -168,7 +168,7 @@ def test_the_key_is_sent_but_never_shown(local_server, monkeypatch):
 
     server, base_url = local_server(answering(404, echo_key))
     monkeypatch.setenv("OPENAI_API_KEY", SECRET)
-    remote = plugins.get("backends", "openai")(model="m", base_url=base_url)
+    remote = plugins.backend("openai", model="m", base_url=base_url)
     assert SECRET not in repr(remote)
     with pytest.raises(PlanKGError) as error:
         remote.generate([PROMPT], GenerationOptions())

@@ -6,9 +6,9 @@ import pytest
 from test_backends import build_tiny_gpt2
 from test_datasets import write_layout
 
+from plan_kg import plugins
 from plan_kg.baselines import LLMaPSettings, Pool, chain_prompt
 from plan_kg.datasets import ChainExemplar, Example
-from plan_kg.translate import load_translator
 
 PROGRAMS = [
     Example("p0", "Watch TV", ["Walk to living room", "Switch on television"]),
@@ -20,7 +20,7 @@ PROGRAMS = [
 
 @pytest.fixture(scope="module")
 def pool():
-    return Pool(PROGRAMS, load_translator())
+    return Pool(PROGRAMS, plugins.translator())
 
 
 def test_nearest_never_offers_the_task_under_test(pool):

@@ -13,11 +13,11 @@ from plan_kg.errors import PlanKGError
 
 
 def robothow(root=DATA):
-    return plugins.get("datasets", "robothow")(data_dir=root / "robothow")
+    return plugins.dataset("robothow", root / "robothow")
 
 
 def wikihow(root=DATA):
-    return plugins.get("datasets", "wikihow")(data_dir=root / "wikihow")
+    return plugins.dataset("wikihow", root / "wikihow")
 
 
 def test_robothow_real_rows():
@@ -106,7 +106,7 @@ def write_layout(folder, tasks, programs=None, steps=("walk to kitchen", "open f
 
 def test_data_dir_of_the_same_layout(tmp_path):
     folder = write_layout(tmp_path / "mine", ["Task: Get milk\nStep 1: Walk to kitchen\nStep 2: Open fridge"])
-    data = plugins.get("datasets", "robothow")(data_dir=folder)
+    data = plugins.dataset("robothow", folder)
     assert data.tasks() == [Example("0", "Get milk", ["Walk to kitchen", "Open fridge"])]
     assert data.programs() == data.tasks()
     assert data.admissible_steps() == ["walk to kitchen", "open fridge"]

@@ -130,7 +130,7 @@ class TinyScene:
 def test_a_plugin_scene_runs_plans():
     plugins.register_plugin(TinyScene(), name="tiny-scene")
     try:
-        assert "tiny-kitchen" in plugins.registry().names("scenes")
+        assert "tiny-kitchen" in plugins.names("scenes")
         result = execute(["walk to kitchen", "find cup", "grab cup"], prepare(scene="tiny-kitchen"))
         assert result.executable, result.to_dict()
         assert result.steps[2].line == "[GRAB] <cup> (3)"  # a cup is a mug in VirtualHome's equivalences

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 from conftest import DATA
 
-from plan_kg.kg.conceptnet import HOUSEHOLD_RELATIONS, LINGUISTIC_RELATIONS, ConceptNetReader
+from plan_kg.kg.conceptnet import LINGUISTIC_RELATIONS, ConceptNetReader
+from plan_kg.knowledge import HOUSEHOLD_RELATIONS
 
 SAMPLE = DATA / "conceptnet" / "assertions-sample.csv"
 HOUSEHOLD = DATA / "conceptnet" / "cn100k-household.tsv"

@@ -13,11 +13,11 @@ DISJOINT = (["pet cat"], ["open fridge"])
 
 
 def metric(name):
-    return plugins.get("metrics", name)
+    return plugins.metric(name)
 
 
 def test_every_metric_is_registered_under_its_exact_name():
-    assert set(NAMES) <= set(plugins.registry().names("metrics"))
+    assert set(NAMES) <= set(plugins.names("metrics"))
     assert NAMES == ("sbleu", "rouge1_f1", "bertscore_f1", "wmd", "wmd_paper_compat", "sbleu_paper", "rouge1_paper")
 
 

@@ -6,11 +6,10 @@ import json
 import pytest
 from conftest import DATA, run_plan_kg
 
-from plan_kg import Planner
-from plan_kg.domains import load_domain
+from plan_kg import Planner, plugins
 
 BAD_TASKS = json.loads((DATA / "bad-inputs" / "tasks.json").read_text(encoding="utf-8"))
-ROBOTHOW = set(load_domain("robothow").steps)
+ROBOTHOW = set(plugins.domain("robothow").steps)
 
 
 @pytest.fixture(scope="module")

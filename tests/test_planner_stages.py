@@ -10,23 +10,31 @@ from conftest import DATA
 
 from plan_kg import parsing, plugins
 from plan_kg.datasets import Example
-from plan_kg.domains import load_domain, read_steps
+from plan_kg.domains import read_steps
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import Candidate
-from plan_kg.kg.conceptnet import HOUSEHOLD_RELATIONS
 from plan_kg.kg.edges import Edge
-from plan_kg.knowledge import actionable, adapt, by_weight, concept_budget, room_of, select, task_room
+from plan_kg.knowledge import (
+    HOUSEHOLD_RELATIONS,
+    actionable,
+    adapt,
+    by_weight,
+    concept_budget,
+    room_of,
+    select,
+    task_room,
+)
 from plan_kg.planner import opening_in
 from plan_kg.steps import build_prompt, repeated_block, write_plan
 from plan_kg.symbolic import structure
-from plan_kg.translate import AdmissibleSteps, load_translator
+from plan_kg.translate import AdmissibleSteps
 
 BAD_TASKS = json.loads((DATA / "bad-inputs" / "tasks.json").read_text(encoding="utf-8"))
 
 
 @pytest.fixture(scope="module")
 def translator():
-    return load_translator()
+    return plugins.translator()
 
 
 # Stage 1: entities
@@ -111,7 +119,7 @@ def test_budget_counts_distinct_concepts():
 
 
 def operators():
-    return plugins.registry().things["relation_operators"]
+    return plugins.relation_operators()
 
 
 def test_builtin_operators_cover_the_household_relations():
@@ -306,23 +314,23 @@ def test_the_packaged_domain_ships_its_embeddings(translator, tmp_path, monkeypa
 
 
 def test_robothow_domain_ships_all_actions():
-    domain = load_domain("robothow")
+    domain = plugins.domain("robothow")
     assert len(domain.steps) == 47_523
     assert "walk to living_room" in domain.steps and "Done" in domain.steps
 
 
 def test_wikihow_needs_its_steps_file():
     with pytest.raises(PlanKGError, match="--steps-file"):
-        load_domain("wikihow")
-    domain = load_domain("wikihow", DATA / "wikihow" / "steps.json")
+        plugins.domain("wikihow")
+    domain = plugins.domain("wikihow", DATA / "wikihow" / "steps.json")
     assert len(domain.steps) == 61 and domain.exemplar.startswith("Task: How to")
 
 
 def test_domain_from_a_path_and_bad_files(tmp_path):
     text = tmp_path / "kitchen.txt"
     text.write_text("open fridge\n\n  grab   milk \n", encoding="utf-8")
-    assert load_domain(str(text)).steps == ("open fridge", "grab milk")
-    assert load_domain("open").steps is None
+    assert plugins.domain(str(text)).steps == ("open fridge", "grab milk")
+    assert plugins.domain("open").steps is None
     broken = tmp_path / "broken.json"
     broken.write_text('["open fridge", ', encoding="utf-8")
     with pytest.raises(PlanKGError, match="not valid JSON"):
@@ -334,9 +342,9 @@ def test_domain_from_a_path_and_bad_files(tmp_path):
     with pytest.raises(PlanKGError, match="not UTF-8"):
         read_steps(DATA / "bad-inputs" / "latin1.csv")
     with pytest.raises(PlanKGError, match="not found"):
-        load_domain(str(tmp_path / "missing.json"))
+        plugins.domain(str(tmp_path / "missing.json"))
     with pytest.raises(PlanKGError, match=r"unknown domain 'nowhere'; choose from: open, robothow, wikihow"):
-        load_domain("nowhere")
+        plugins.domain("nowhere")
 
 
 @pytest.mark.shared_data

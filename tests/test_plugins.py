@@ -225,7 +225,7 @@ def test_every_hook_registers(mock_plugin, cli):
     code, out, _ = cli("mock-command")
     assert (code, out) == (0, "mock command ran\n")
     plugins.unregister_plugin("mock")
-    assert "mock-backend" not in plugins.registry().names("backends")
+    assert "mock-backend" not in plugins.names("backends")
     plugins.register_plugin(MockPlugin(), name="mock")
 
 

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 from conftest import DATA, free_port
 
+from plan_kg import plugins
 from plan_kg.errors import PlanKGError
-from plan_kg.kg import open_store
 from plan_kg.kg.conceptnet import ConceptNetReader
 from plan_kg.kg.concepts import normalize
 from plan_kg.kg.edges import Edge
@@ -68,9 +68,9 @@ def bolt(tmp_path_factory):
 @pytest.fixture(params=["sqlite", "neo4j"])
 def store(request, tmp_path):
     if request.param == "sqlite":
-        graph = open_store("sqlite", db=tmp_path / "graph.sqlite")
+        graph = plugins.store("sqlite", db=tmp_path / "graph.sqlite")
     else:
-        graph = open_store("neo4j", **request.getfixturevalue("bolt"))
+        graph = plugins.store("neo4j", **request.getfixturevalue("bolt"))
         graph.clear()
     yield graph
     graph.close()
@@ -217,8 +217,8 @@ def test_both_stores_return_the_same_edges_on_real_data(bolt, tmp_path):
     # The ConceptNet-100K triples about tv, kitchen, cup and remote: every relation, small enough for Bolt.
     rows = list(ConceptNetReader(DATA / "conceptnet" / "cn100k-household.tsv"))
     assert len(rows) == 477
-    embedded = open_store("sqlite", db=tmp_path / "graph.sqlite")
-    remote = open_store("neo4j", **bolt)
+    embedded = plugins.store("sqlite", db=tmp_path / "graph.sqlite")
+    remote = plugins.store("neo4j", **bolt)
     remote.clear()
     try:
         assert embedded.import_edges(rows) == remote.import_edges(rows, batch_size=500)
@@ -237,7 +237,7 @@ def test_both_stores_return_the_same_edges_on_real_data(bolt, tmp_path):
 def test_bolt_import_left_behind_stays_hidden_and_the_next_import_removes_it(bolt, monkeypatch):
     from plan_kg.kg.bolt import Neo4jStore
 
-    graph = open_store("neo4j", **bolt)
+    graph = plugins.store("neo4j", **bolt)
     graph.clear()
     try:
         graph.import_edges(GRAPH)
@@ -276,12 +276,12 @@ def test_sqlite_store_of_another_schema_is_refused(tmp_path):
     other.commit()
     other.close()
     with pytest.raises(PlanKGError, match="is a plan-kg store of schema 999; this version reads schema"):
-        open_store("sqlite", db=path)
+        plugins.store("sqlite", db=path)
 
 
 def test_bolt_wrong_password_names_the_uri_not_the_password(bolt):
     with pytest.raises(PlanKGError) as caught:
-        open_store("neo4j", **{**bolt, "password": "not-" + PASSWORD})
+        plugins.store("neo4j", **{**bolt, "password": "not-" + PASSWORD})
     message = str(caught.value)
     assert bolt["uri"] in message and "credentials" in message and PASSWORD not in message
 
@@ -299,7 +299,7 @@ def test_bolt_import_through_the_cli(cli, bolt, monkeypatch):
     for key, env in (("uri", "NEO4J_URI"), ("user", "NEO4J_USERNAME"), ("password", "NEO4J_PASSWORD")):
         monkeypatch.setenv(env, bolt[key] or "")
     monkeypatch.setenv("NEO4J_DATABASE", bolt["database"] or "")
-    open_store("neo4j").clear()
+    plugins.store("neo4j").clear()
     source = DATA / "bad-inputs" / "malformed-rows.csv"
     code, out, err = cli("import", "conceptnet", source, "--store", "neo4j", "--json")
     assert code == 0, err
@@ -356,7 +356,7 @@ def bolt_log():
 @pytest.mark.parametrize("scheme", ["bolt", "neo4j"])
 def test_bolt_reads_are_read_transactions_and_writes_write_transactions(bolt, bolt_log, scheme):
     # neo4j:// asks the server for its routing table first (ArcadeDB names itself for every role).
-    graph = open_store("neo4j", **{**bolt, "uri": bolt["uri"].replace("bolt://", f"{scheme}://", 1)})
+    graph = plugins.store("neo4j", **{**bolt, "uri": bolt["uri"].replace("bolt://", f"{scheme}://", 1)})
     try:
         graph.clear()
         graph.import_edges(GRAPH, batch_size=4)
@@ -394,7 +394,7 @@ def test_bolt_transient_errors_are_retried(bolt, bolt_log, monkeypatch):
     import neo4j
     from neo4j.exceptions import Neo4jError
 
-    graph = open_store("neo4j", **bolt)
+    graph = plugins.store("neo4j", **bolt)
     graph.clear()
     real_run, failed = neo4j.ManagedTransaction.run, []
 

@@ -12,7 +12,6 @@ computes only those rows and renormalises over them: the model's distribution re
 domain's steps.
 """
 
-import contextlib
 import copy
 import inspect
 import logging
@@ -23,32 +22,11 @@ from plan_kg.backends import finish, stop_index
 from plan_kg.backends.models import resolve
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import Candidate, GenerationOptions
+from plan_kg.loading import quiet_loading, set_threads
 
 log = logging.getLogger("plan_kg")
 
 DEFAULT_MODEL = "gemma-3-270m"
-
-
-def set_threads(threads: int | None) -> None:
-    import torch
-
-    # One thread is fastest on a small machine that also runs other work (see benchmarks/backends.py).
-    if threads:
-        torch.set_num_threads(int(threads))
-
-
-@contextlib.contextmanager
-def quiet_loading():
-    """No "Loading weights" progress bar on every start: the CLI's stderr is for notes and errors."""
-    from transformers.utils import logging as hf_logging
-
-    shown = hf_logging.is_progress_bar_enabled()
-    hf_logging.disable_progress_bar()
-    try:
-        yield
-    finally:
-        if shown:
-            hf_logging.enable_progress_bar()
 
 
 def load_pretrained(auto_class, model: str, device: str, plain_tokenizer: bool = False):

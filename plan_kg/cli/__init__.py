@@ -9,8 +9,8 @@ import traceback
 import typer
 import typer.exceptions
 
+from plan_kg.plugins import commands as plugin_commands
 from plan_kg.errors import PlanKGError
-from plan_kg.plugins import registry
 
 _verbose = False
 
@@ -47,7 +47,7 @@ def make_app() -> typer.Typer:
         add_to = getattr(importlib.import_module(f"{__name__}.{module.name}"), "add_to", None)
         if add_to is not None:
             add_to(app)
-    for name, command in registry().things["commands"].items():
+    for name, command in plugin_commands().items():
         if isinstance(command, typer.Typer):
             app.add_typer(command, name=name)
         else:

@@ -17,12 +17,12 @@ DB_HELP = "The sqlite store's file (default: PLAN_KG_HOME/conceptnet.sqlite)."
 
 
 def open_cli_store(store: str | None, db: str | None):
-    from plan_kg.kg import DEFAULT_STORE, open_store
+    from plan_kg import plugins
 
-    name = config.setting("store", "name", store, DEFAULT_STORE)
+    name = config.setting("store", "name", store, plugins.DEFAULT_STORE)
     if db is not None and name != "sqlite":
         raise PlanKGError(f"--db is for the sqlite store, not {name!r}")
-    return open_store(name, db=db)
+    return plugins.store(name, db=db)
 
 
 def describe(store) -> str:
@@ -168,7 +168,7 @@ def subgraph(
     json_output: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Show the task's entities and the part of the graph around them that the planner would use."""
-    from plan_kg.kg.conceptnet import HOUSEHOLD_RELATIONS
+    from plan_kg.knowledge import HOUSEHOLD_RELATIONS
 
     chosen = _relations(relations) or list(HOUSEHOLD_RELATIONS)
     entities = task_entities(task)

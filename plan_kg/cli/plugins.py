@@ -8,17 +8,7 @@ from plan_kg.cli.output import print_json, print_table
 
 def list_plugins(json_output: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
     """List the installed plugins, their hooks and what each registered."""
-    registry = plugins.registry()
-    listing = [
-        {
-            "name": info.name,
-            "version": info.version,
-            "builtin": info.builtin,
-            "hooks": plugins.hooks_of(info.name),
-            "registered": registry.registered_by(info.name),
-        }
-        for info in plugins.plugins()
-    ]
+    listing = plugins.listing()
     if json_output:
         print_json({"plugins": listing})
         return

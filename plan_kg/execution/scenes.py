@@ -31,11 +31,7 @@ def shipped_scene(name: str) -> dict:
 
 @lru_cache(maxsize=16)
 def _scene(name: str) -> dict:
-    graph = plugins.get("scenes", name)()
-    if not isinstance(graph, dict) or not isinstance(graph.get("nodes"), list) or not isinstance(
-            graph.get("edges"), list):
-        raise PlanKGError(f"scene {name!r} is not a VirtualHome graph (a dict of 'nodes' and 'edges')")
-    return graph
+    return plugins.scene(name)
 
 
 def load_scene(name: str | None = None) -> dict:

@@ -26,21 +26,6 @@ from pathlib import Path
 
 from plan_kg.errors import PlanKGError
 
-# The relations that PLAN keeps for procedural planning; the starter graph holds these alone.
-HOUSEHOLD_RELATIONS = (
-    "AtLocation",
-    "UsedFor",
-    "CapableOf",
-    "Causes",
-    "CausesDesire",
-    "HasPrerequisite",
-    "HasSubevent",
-    "HasFirstSubevent",
-    "HasLastSubevent",
-    "MotivatedByGoal",
-    "Synonym",
-    "LocatedNear",
-)
 # Relations about words rather than things, dropped by default (DESIGN's list, plus the other lexical ones).
 LINGUISTIC_RELATIONS = frozenset(
     {

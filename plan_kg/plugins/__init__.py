@@ -1,22 +1,30 @@
-"""The plugin manager and the registry of everything plugins register.
+"""The plugin layer: the plugin manager, the registry of everything plugins register, and the getters.
 
-Built-in plugins are the modules of this package; external ones come from the entry-point group
-``plan_kg``. ``PLAN_KG_PLUGINS`` (comma-separated entry-point names) limits which external plugins
-load; set to an empty string it loads none. A plugin that fails to import or to register is reported
-in one warning line and skipped, so one broken package never takes the program down.
+The getters below (``backend``, ``translator``, ``store``, ``domain``, ``dataset``, ``metric``, ``scene``,
+``step_selector``, ``relation_operators``, ...) are the only place a name becomes a plugin's thing: stage
+code takes the things (annotated with ``plan_kg.protocols``) and never imports this module.
+
+Built-in plugins are the modules listed in ``BUILTINS``, registered like any other; external ones come
+from the entry-point group ``plan_kg``. ``PLAN_KG_PLUGINS`` (comma-separated entry-point names) limits
+which external plugins load; set to an empty string it loads none. A plugin that fails to import or to
+register is reported in one warning line and skipped, so one broken package never takes the program down.
 """
 
 import importlib
 import importlib.metadata
+import inspect
 import logging
 import os
-import pkgutil
 from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
 
 import pluggy
 
-from plan_kg import hookspecs
+from plan_kg import config, hookspecs
 from plan_kg.errors import PlanKGError, PluginError
+from plan_kg.protocols import Backend, Dataset, GraphStore, Metric, RelationOperator, StepSelector, Translator
 
 log = logging.getLogger("plan_kg")
 
@@ -55,22 +63,39 @@ class PluginInfo:
     builtin: bool
 
 
+# The built-in plugins, in the order they register.
+BUILTINS = (
+    "backends",
+    "translators",
+    "operators",
+    "stores",
+    "domains",
+    "datasets",
+    "metrics",
+    "scenes",
+    "selectors",
+)
+DEFAULT_BACKEND = "hf"
+DEFAULT_TRANSLATOR = "sentence-transformers"
+DEFAULT_STORE = "sqlite"
+
+
 @dataclass
 class Registry:
-    """What every plugin registered: ``things[kind][name]`` and who registered it."""
+    """What every plugin registered: ``entries[kind][name]`` and who registered it."""
 
-    things: dict[str, dict[str, object]] = field(default_factory=lambda: {kind: {} for kind in KINDS})
+    entries: dict[str, dict[str, Any]] = field(default_factory=lambda: {kind: {} for kind in KINDS})
     owners: dict[str, dict[str, str]] = field(default_factory=lambda: {kind: {} for kind in KINDS})
 
-    def get(self, kind: str, name: str):
+    def get(self, kind: str, name: str) -> Any:
         try:
-            return self.things[kind][name]
+            return self.entries[kind][name]
         except KeyError:
-            valid = ", ".join(sorted(self.things[kind])) or "none registered"
+            valid = ", ".join(sorted(self.entries[kind])) or "none registered"
             raise PlanKGError(f"unknown {NOUNS[kind]} {name!r}; choose from: {valid}") from None
 
     def names(self, kind: str) -> list[str]:
-        return sorted(self.things[kind])
+        return sorted(self.entries[kind])
 
     def registered_by(self, plugin: str) -> dict[str, list[str]]:
         return {kind: sorted(name for name, owner in self.owners[kind].items() if owner == plugin) for kind in KINDS}
@@ -82,7 +107,7 @@ _registry: tuple[frozenset, Registry] | None = None
 
 
 def builtin_modules() -> list[str]:
-    return sorted(f"{__name__}.{module.name}" for module in pkgutil.iter_modules(__path__))
+    return [f"{__name__}.{name}" for name in BUILTINS]
 
 
 def plugin_manager() -> pluggy.PluginManager:
@@ -196,10 +221,116 @@ def _collect(result: Registry, kind: str, impl) -> None:
         )
         return
     for name, thing in staged.items():
-        result.things[kind][name] = thing
+        result.entries[kind][name] = thing
         result.owners[kind][name] = impl.plugin_name
 
 
-def get(kind: str, name: str):
+def get(kind: str, name: str) -> Any:
     """The thing plugin-registered under ``name``; an unknown name is an error listing the valid ones."""
     return registry().get(kind, name)
+
+
+def names(kind: str) -> list[str]:
+    """The names registered for ``kind``, sorted."""
+    return registry().names(kind)
+
+
+def registered(kind: str, name: str) -> bool:
+    return name in registry().entries[kind]
+
+
+def listing() -> list[dict]:
+    """Every plugin: its name, version, whether built in, its hooks and what it registered."""
+    result = registry()
+    return [
+        {
+            "name": info.name,
+            "version": info.version,
+            "builtin": info.builtin,
+            "hooks": hooks_of(info.name),
+            "registered": result.registered_by(info.name),
+        }
+        for info in plugins()
+    ]
+
+
+# The getters: one per kind, each the only way from a name to that kind's thing.
+
+
+def backend_factory(name: str | None = None):
+    """The factory of backend ``name`` (default hf), to check a name before any model loads."""
+    return get("backends", name or DEFAULT_BACKEND)
+
+
+def backend(name: str | None = None, model: str | None = None, **options) -> Backend:
+    """A generation backend made with ``model`` and the backend's own ``options``."""
+    return backend_factory(name)(model=model, **options)
+
+
+def check_translator(name: str | None = None) -> None:
+    get("translators", name or DEFAULT_TRANSLATOR)
+
+
+@lru_cache(maxsize=8)
+def translator(name: str | None = None, model: str | None = None) -> Translator:
+    """The translator plugin ``name`` with ``model``, loaded once per process."""
+    return get("translators", name or DEFAULT_TRANSLATOR)(model=model)
+
+
+def store(name: str | None = None, **options) -> GraphStore:
+    """The GraphStore registered as ``name`` (default: ``[store] name`` in config.toml, else sqlite), made
+    with ``options``. Options that are None are left out, so a caller can pass its command-line options
+    straight through and let the store use its own defaults."""
+    name = config.setting("store", "name", name, DEFAULT_STORE)
+    factory = get("stores", name)
+    options = {key: value for key, value in options.items() if value is not None}
+    try:
+        inspect.signature(factory).bind(**options)
+    except TypeError as error:
+        raise PlanKGError(f"store {name!r}: {error}") from None
+    except ValueError:  # a factory without a signature (a C callable): let the call itself judge
+        pass
+    return factory(**options)
+
+
+def domain(name_or_path: str, steps_file: str | Path | None = None):
+    """A registered domain by name, or a JSON / text list of steps by path (``plan_kg.domains.Domain``)."""
+    from plan_kg.domains import from_file
+
+    if registered("domains", name_or_path):
+        return get("domains", name_or_path)(steps_file=steps_file)
+    path = Path(name_or_path)
+    if path.suffix.lower() in (".json", ".txt") or path.exists():
+        return from_file(path)
+    return get("domains", name_or_path)  # raises: unknown domain, with the valid names
+
+
+def dataset(name: str, data_dir: str | Path | None = None) -> Dataset:
+    return get("datasets", name)(data_dir=data_dir)
+
+
+def metric(name: str) -> Metric:
+    return get("metrics", name)
+
+
+def scene(name: str) -> dict:
+    """The graph scene plugin ``name`` gives: ``{"nodes": [...], "edges": [...]}``."""
+    graph = get("scenes", name)()
+    if not isinstance(graph, dict) or not isinstance(graph.get("nodes"), list) or not isinstance(
+            graph.get("edges"), list):
+        raise PlanKGError(f"scene {name!r} is not a VirtualHome graph (a dict of 'nodes' and 'edges')")
+    return graph
+
+
+def step_selector(name: str, **settings) -> StepSelector:
+    return get("step_selectors", name)(**settings)
+
+
+def relation_operators() -> dict[str, RelationOperator]:
+    """Every relation operator by ConceptNet relation name."""
+    return dict(registry().entries["relation_operators"])
+
+
+def commands() -> dict[str, Any]:
+    """Every CLI command by name: a function or a ``typer.Typer`` group."""
+    return dict(registry().entries["commands"])
