@@ -84,7 +84,7 @@ def llmap(example: Example, backend, admissible: Admissible | None, exemplar: Ex
             stop_reason = "empty"
             break
         kept = [i for i in range(len(texts)) if texts[i]]
-        scored = []
+        scored: list[dict] = []
         for i, match in zip(kept, admissible.match([texts[i] for i in kept]), strict=True):
             score = match.score + s.beta * logprobs[i]
             if steps and match.step == steps[-1]:
@@ -100,8 +100,8 @@ def llmap(example: Example, backend, admissible: Admissible | None, exemplar: Ex
             stop_reason = "done"
             break
         steps.append(best["step"])
-    trace = {"exemplar": exemplar.task if exemplar else None, "steps": trace, "stop_reason": stop_reason}
-    return {"steps": steps, "trace": trace}
+    return {"steps": steps, "trace": {"exemplar": exemplar.task if exemplar else None, "steps": trace,
+                                      "stop_reason": stop_reason}}
 
 
 def nearest_task(example: Example, pool: Pool) -> dict:

@@ -147,7 +147,7 @@ class Dataset:
                 return [step for step in (str(s).strip() for s in steps) if step]
         raise PlanKGError(f"dataset folder {self.data_dir} has no actions.json or steps.json")
 
-    def chain_exemplars(self) -> list[Example]:
+    def chain_exemplars(self) -> "list[ChainExemplar]":
         """The chain-of-thought exemplars: task, program and the chain of reasons, as one Example each."""
         path = self.data_dir / "chain_of_thought_exemplars.json"
         data = _read_json(path)

@@ -80,8 +80,9 @@ def read_steps(path: str | Path) -> list[str]:
 
 
 def robothow(steps_file=None) -> Domain:
-    source = steps_file or files("plan_kg") / "data" / "robothow-actions.json"
-    programs = read_programs(files("plan_kg") / "data" / "robothow-programs.json.gz")
+    # The package's data files are real files (package-data; no zip install), so a Path reads them.
+    source = steps_file or Path(str(files("plan_kg") / "data" / "robothow-actions.json"))
+    programs = read_programs(Path(str(files("plan_kg") / "data" / "robothow-programs.json.gz")))
     return Domain("robothow", tuple(read_steps(source)), programs=programs, rooms=ROBOTHOW_ROOMS)
 
 

@@ -14,15 +14,17 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from plan_kg import config, plugins, workers
-from plan_kg.datasets import SETTINGS, Dataset, Example
+from plan_kg.datasets import SETTINGS, Example
 from plan_kg.errors import PlanKGError
 from plan_kg.metrics import NAMES as METRICS
+from plan_kg.protocols import Dataset
 
 PLANNERS = ("plan", "plan-execute", "plan-paper", "llmap", "vanilla", "chain", "nearest-task", "second-human",
             "reference")
-ABLATIONS = {
+ABLATIONS: dict[str, dict[str, Any]] = {
     "no-adaption": {"adaption": False},
     "no-symbolic": {"symbolic": False},
     "no-knowledge-translation": {"knowledge_translation": False},
@@ -286,7 +288,7 @@ def _check_metrics(metrics: dict) -> None:
 
 
 def _run_one(name: str, example: Example, planners: Planners) -> dict:
-    record = {"planner": name, "id": example.id, "task": example.task, "reference": example.steps, "steps": None,
+    record: dict = {"planner": name, "id": example.id, "task": example.task, "reference": example.steps, "steps": None,
               "seconds": None, "error": None, "metrics": {}}
     planner = planners.get(name)  # a planner that cannot be built stops the run (PlanKGError)
     started = time.perf_counter()

@@ -75,7 +75,7 @@ def adapt(
     cosines = dict(zip(tails, (vectors[1:] @ vectors[0]).tolist(), strict=True))
     top = max(edge.weight for edge in edges) or 1.0
     scored = [AdaptedEdge(e, cosines[e.tail], (e.weight / top + cosines[e.tail]) / 2) for e in edges]
-    kept = [a for a in scored if a.cosine >= cosine_threshold and a.adapted >= edge_threshold]
+    kept = [a for a in scored if cosines[a.edge.tail] >= cosine_threshold and a.adapted >= edge_threshold]
     order = np.argsort([-a.adapted for a in kept], kind="stable")
     return [kept[i] for i in order]
 
@@ -87,7 +87,8 @@ def by_weight(edges: list[Edge]) -> list[AdaptedEdge]:
 
 def select(ranked: list[AdaptedEdge], top_k: int, budget: int) -> list[AdaptedEdge]:
     """The best ``top_k`` edges whose tails cover at most ``budget`` distinct concepts."""
-    kept, concepts = [], set()
+    kept: list[AdaptedEdge] = []
+    concepts: set[str] = set()
     for item in ranked:
         if len(kept) == top_k:
             break

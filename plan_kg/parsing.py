@@ -79,7 +79,7 @@ def entities(task: str, max_words: int = 64) -> list[str]:
     words = [word for word in wordpunct_tokenize(text) if any(ch.isalnum() for ch in word)][:max_words]
     tree = nltk.RegexpParser(GRAMMAR).parse(tag(words)) if words else []
     found = [" ".join(words)]
-    nouns = []
+    nouns: list[str] = []
     for node in tree:
         if isinstance(node, nltk.Tree):
             leaves = node.leaves() if node.label() == "VP" else node.flatten().leaves()

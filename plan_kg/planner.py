@@ -79,7 +79,7 @@ class Settings:
         if preset is not None and preset not in PRESETS:
             raise PlanKGError(f"unknown preset {preset!r}; choose from: {', '.join(PRESETS)}")
         # Given options win, then the preset, then config.toml, then the defaults.
-        given = {**PRESETS.get(preset, {}), **{k: v for k, v in given.items() if v is not None}}
+        given = {**(PRESETS[preset] if preset else {}), **{k: v for k, v in given.items() if v is not None}}
         settings = cls(**{f.name: config.setting("plan", f.name, given.get(f.name), f.default) for f in fields(cls)})
         if not 1 <= settings.hops <= 3:
             raise PlanKGError("hops must be 1, 2 or 3")
@@ -133,7 +133,7 @@ def in_background(work: Callable[[], object]) -> Callable[[], object]:
 @lru_cache(maxsize=4)
 def _admissible(domain: Domain, translator_name: str | None, translator_model: str | None) -> AdmissibleSteps:
     # Keyed on the frozen Domain, so a second plan in the same process reuses the embedded step set.
-    return AdmissibleSteps(domain.steps, plugins.translator(translator_name, translator_model))
+    return AdmissibleSteps(domain.steps or (), plugins.translator(translator_name, translator_model))
 
 
 def opening_in(program: Example, room: str, rooms: tuple[str, ...]) -> Example:
@@ -183,7 +183,7 @@ class Planner:
         admissible()
         self.operators = plugins.relation_operators()
         self.selector = plugins.step_selector(self.settings.selector, **asdict(self.settings))
-        self._pool = None
+        self._pool: Pool | None = None
 
     def with_settings(self, **changes) -> "Planner":
         """A planner sharing this one's models and store, with some settings changed (ablations, presets)."""
@@ -240,7 +240,8 @@ class Planner:
         if s.domain_hints:
             ranked = [a for a in ranked if actionable(a.edge, rooms)]
         kept = select(ranked, s.top_k, concept_budget(task, s.concept_ratio))
-        room, votes = None, {}
+        room: str | None = None
+        votes: dict = {}
         if rooms and seeds:
             places = self.store.subgraph(seeds, relations=["AtLocation"], hops=1, top_k=4 * RETRIEVAL_WIDTH)
             room, votes = task_room(places, seeds, rooms)

@@ -30,9 +30,19 @@ __all__ = [
     "PlannerFactory",
     "RelationOperator",
     "SceneFactory",
+    "ScoringBackend",
     "StepSelector",
     "Translator",
 ]
+
+
+class ScoringBackend(Backend, Protocol):
+    """A backend that also scores given continuations (the ``score`` step selector needs one)."""
+
+    def vocabulary(self, texts: Sequence[str]) -> Any: ...
+
+    def score(self, prompt: str, continuations: Sequence[str], vocabulary: Any = None,
+              first_only: bool = False) -> list[list[float]]: ...
 
 
 class Translator(Protocol):

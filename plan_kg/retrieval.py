@@ -7,24 +7,28 @@ steps file); evaluation builds one from the dataset and never offers the task un
 import gzip
 import json
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Generic, TypeVar
 
 from plan_kg.datasets import Example, parse_program
 from plan_kg.errors import PlanKGError
 
+E = TypeVar("E", bound=Example)  # chain-of-thought exemplars are pooled too
 
-class Pool:
+
+class Pool(Generic[E]):
     """Human programs by task, with task embeddings for retrieval."""
 
-    def __init__(self, programs: list[Example], translator):
-        self.programs: dict[str, list[Example]] = defaultdict(list)
+    def __init__(self, programs: Sequence[E], translator):
+        self.programs: dict[str, list[E]] = defaultdict(list)
         for program in programs:
             self.programs[program.task].append(program)
         self.tasks = list(self.programs)
         self.translator = translator
         self.vectors = translator.embed(self.tasks) if self.tasks else None
 
-    def nearest(self, example: Example, k: int = 1, exclude_own: bool = True) -> list[Example]:
+    def nearest(self, example: Example, k: int = 1, exclude_own: bool = True) -> list[E]:
         """The first program of each of the ``k`` tasks most similar to ``example.task``: never its own (nor
         those it was made from) unless ``exclude_own`` is off, as for a user's task."""
         if not self.tasks or k < 1:

@@ -20,10 +20,11 @@ executor) can take the next one.
 
 import statistics
 from dataclasses import dataclass, field
+from typing import cast
 
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import GenerationOptions
-from plan_kg.protocols import Admissible, Backend
+from plan_kg.protocols import Admissible, Backend, ScoringBackend
 
 MAX_NEW_TOKENS = 24  # a step is about 8 tokens; this leaves room and bounds a runaway line
 ALTERNATIVES = 5  # nearest admissible steps the generate selector ranks for a line
@@ -150,9 +151,9 @@ class ScoreSelector:
         if target is not None and len(steps) >= target:
             return Choice([], stop="length")
         shortlist = self.shortlist(context)
-        backend = context.backend
-        if not hasattr(backend, "score"):
-            raise PlanKGError(f"the {backend.name!r} backend cannot score steps: use --selector generate")
+        if not hasattr(context.backend, "score"):
+            raise PlanKGError(f"the {context.backend.name!r} backend cannot score steps: use --selector generate")
+        backend = cast(ScoringBackend, context.backend)
         if "vocabulary" not in context.memo:
             texts = context.admissible.steps if context.admissible is not None else [s for s, _ in shortlist]
             context.memo["vocabulary"] = backend.vocabulary(tuple(display(text) for text in texts))

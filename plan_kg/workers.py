@@ -15,6 +15,7 @@ import multiprocessing
 import signal
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import wait
+from typing import Any
 
 from plan_kg.errors import PlanKGError
 
@@ -41,14 +42,15 @@ def _worker(setup: Callable, args: tuple, work: Callable, channel) -> None:
 
 
 def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence,
-        on_result: Callable[[int, object], None]) -> None:
+        on_result: Callable[[int, Any], None]) -> None:
     """``on_result(i, work(state, items[i]))`` for every item, ``state = setup(*args)`` once in each of ``jobs``
     worker processes. ``setup`` and ``work`` must be module-level functions and ``args`` and the items
     picklable. An exception that ``work`` lets out stops the run as a PlanKGError with its message."""
     context = multiprocessing.get_context("spawn")
     # A pipe each, the next item sent to whichever worker is free: no shared queue that a terminated worker
     # could leave locked, and a worker that dies shows as its pipe's end.
-    workers, busy = {}, {}
+    workers: dict = {}
+    busy: dict = {}
     upcoming = iter(range(len(items)))
     try:
         # Started with SIGINT blocked, which they inherit, so a Ctrl-C while a worker is still importing
@@ -71,7 +73,7 @@ def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence
             channel.send(items[index])
             busy[channel] = index
         while busy:
-            for channel in wait(list(busy)):
+            for channel in wait(list(busy)):  # type: ignore[assignment]  # wait() gives back what it is given
                 try:
                     result, error = channel.recv()
                 except EOFError:
@@ -81,10 +83,10 @@ def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence
                 if error is not None:
                     raise PlanKGError(error)
                 on_result(busy.pop(channel), result)
-                index = next(upcoming, None)
-                channel.send(None if index is None else items[index])
-                if index is not None:
-                    busy[channel] = index
+                following = next(upcoming, None)
+                channel.send(None if following is None else items[following])
+                if following is not None:
+                    busy[channel] = following
     finally:
         for worker in workers.values():
             if worker.is_alive():

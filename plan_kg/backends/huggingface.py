@@ -17,6 +17,7 @@ import inspect
 import logging
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from plan_kg.backends import finish, stop_index
 from plan_kg.backends.models import resolve
@@ -112,7 +113,7 @@ class CausalLM:
         self.reuse_cache = reuse_cache
         self._cache_arg = cache_argument(self.model)
         config = self.model.config
-        self.context = getattr(config, "max_position_embeddings", None) or getattr(config, "n_positions", 1024)
+        self.context: int = getattr(config, "max_position_embeddings", None) or getattr(config, "n_positions", 1024)  # type: ignore[assignment]  # noqa: E501
         eos = self.model.generation_config.eos_token_id
         eos = eos if isinstance(eos, list) else [eos]
         self.eos = {token for token in [*eos, self.tokenizer.eos_token_id] if token is not None}
@@ -123,8 +124,8 @@ class CausalLM:
         # The previous prompt: its token ids, its key/value cache and the last hidden state, which the
         # next token's logits come from.
         self._ids: list[int] = []
-        self._cache = None
-        self._hidden = None
+        self._cache: Any = None
+        self._hidden: Any = None
 
     def generate(self, prompts: Sequence[str], options: GenerationOptions) -> list[list[Candidate]]:
         return [self._generate_one(prompt, options) for prompt in prompts]

@@ -9,8 +9,8 @@ import traceback
 import typer
 import typer.exceptions
 
-from plan_kg.plugins import commands as plugin_commands
 from plan_kg.errors import PlanKGError
+from plan_kg.plugins import commands as plugin_commands
 
 _verbose = False
 

@@ -15,7 +15,7 @@ PLANNERS_HELP = ("plan, plan-execute (each step run in the task's environment fi
 
 def evaluate(
     dataset: str = typer.Option(..., help="robothow, wikihow, or a dataset plugin's name."),
-    out: Annotated[Path, typer.Option(help="Folder for plans.jsonl, metrics.csv, summary.md; a rerun resumes.")] = ...,
+    out: Annotated[Path, typer.Option(help="Folder for plans.jsonl, metrics.csv, summary.md; a rerun resumes.")] = ...,  # type: ignore[assignment]  # noqa: E501
     data: Annotated[Path | None, typer.Option(
         "--data", help="The dataset folder, PLAN release layout (default: [datasets] NAME in config.toml).")] = None,
     setting: str = typer.Option("original", help="original, initial_configuration, intermediate_step, final_goal."),
@@ -56,7 +56,7 @@ def evaluate(
         options.metrics = list(metric)
     bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                    console=err_console, transient=True)
-    task_ids = []
+    task_ids: list = []
 
     def progress(done: int, total: int, description: str) -> None:
         # Started on the first report, so an early error prints alone.

@@ -2,6 +2,7 @@
 
 import json
 import sys
+from collections.abc import Sequence
 
 from rich.console import Console
 from rich.table import Table
@@ -15,7 +16,7 @@ def print_json(data) -> None:
     sys.stdout.write(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
 
 
-def print_table(title: str | None, columns: list[str], rows: list[list]) -> None:
+def print_table(title: str | None, columns: list[str], rows: Sequence[Sequence]) -> None:
     table = Table(title=title)
     for column in columns:
         table.add_column(column)

@@ -1,5 +1,7 @@
 """``plan-kg plan TASK``: write a plan, print its steps (``--explain`` for the trace, ``--json``)."""
 
+from typing import Any
+
 import typer
 
 from plan_kg.cli.output import console, err_console, print_json, print_table
@@ -43,7 +45,7 @@ def plan(
     from plan_kg import Planner, parsing
 
     task = parsing.normalise_task(task)  # a bad task fails before any model loads
-    settings = {
+    settings: dict[str, Any] = {
         "hops": hops,
         "top_k": top_k,
         "max_steps": max_steps,
@@ -97,7 +99,7 @@ def plan(
 
 def execution_rows(result) -> list[list]:
     """Each step with its script line, and the candidates the simulator refused before it (and why)."""
-    rows = []
+    rows: list[list] = []
     for number, record in enumerate(result.trace["execution"], 1):
         refused = "\n".join(f"{r['step']}: {r['status']}, {r['reason']}" for r in record["refused"])
         if record["step"] is None:  # the plan ended because the simulator refused every candidate

@@ -163,7 +163,7 @@ def _add_object(graph: dict, name: str, container: dict | None = None) -> bool:
     placings = data["placing"].get(name) or []
     rooms = _rooms_of(graph)
     room = rooms.get(container["id"]) if container else None
-    if room is not None:
+    if container is not None and room is not None:
         _insert(graph, name, data["properties"].get(name, []), container["id"], room["id"], "INSIDE")
         return True
     ordered = sorted(placings, key=lambda p: p["relation"] != "ON")

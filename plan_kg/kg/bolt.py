@@ -52,7 +52,7 @@ def concept_key(text: str) -> str:
 def _write_batch(tx, batch: list, gen: int, merged: dict[str, str], seen: set | None) -> int:
     """One batch in one transaction; the edges it created (a repeat of a stored edge creates none). With
     ``seen`` (the import's edges so far, into a graph that had none) the new edges are created, not merged."""
-    unique = {}
+    unique: dict[tuple[str, str, str], float] = {}
     for head, relation, tail, weight in batch:
         unique.setdefault((head, relation, tail), weight)
     if seen is not None:
@@ -163,7 +163,8 @@ class Neo4jStore:
                 gen = published + 1
                 # Into a graph without edges, edges are created rather than merged and this import's repeats
                 # are dropped here, from the set of its edges (about 100 bytes an edge).
-                seen = None if self._transaction("execute_read", "any_edge", {}, session)[0]["found"] else set()
+                found = self._transaction("execute_read", "any_edge", {}, session)[0]["found"]
+                seen: set | None = None if found else set()
                 self._transaction("execute_write", "begin_import", {"gen": gen}, session)
                 merged: dict[str, str] = {}  # concepts an earlier batch of this import wrote: not sent again
                 try:

@@ -18,11 +18,13 @@ import re
 import shutil
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 from plan_kg.errors import PlanKGError
 
@@ -81,7 +83,7 @@ class ConceptNetReader:
         self.lang = None if lang in (None, "", "all", "*") else lang
         self.relations = None if relations is None else frozenset(relations)
         self.counts = ReadCounts()
-        self._raw = None
+        self._raw: BinaryIO | None = None
         self._kept: dict = {}  # relation as spelt -> the filter's answer; a dict lookup is cheaper per row
         self._weights: dict[str, float | None] = {}
         self._line = 0
@@ -287,7 +289,7 @@ def import_file(store, path, lang="en", relations=None, batch_size=10000, progre
 
 def download(url: str, directory: Path, progress: Callable[[int, int | None], None] | None = None) -> Path:
     """Download ``url`` into ``directory``, resuming a partial download left by an earlier, interrupted one."""
-    name = Path(urllib.request.urlparse(url).path).name or "download"
+    name = Path(urllib.parse.urlparse(url).path).name or "download"
     target = directory / name
     if target.exists():
         return target

@@ -102,7 +102,7 @@ class SqliteStore:
             received = 0
             rows = iter(edges)
             while True:
-                batch = []
+                batch: list[tuple] = []
                 append = batch.append
                 for edge in islice(rows, batch_size):
                     head, relation, tail, weight = (
@@ -157,7 +157,7 @@ class SqliteStore:
         return expand(seeds, hops, one_hop)
 
     def _existing(self, texts: list[str]) -> set[str]:
-        found = set()
+        found: set[str] = set()
         for start in range(0, len(texts), _CHUNK):
             chunk = texts[start : start + _CHUNK]
             sql = f"SELECT text FROM concept WHERE text IN ({', '.join('?' * len(chunk))})"
