@@ -3,7 +3,3 @@
 
 class PlanKGError(Exception):
     """A failure the user can act on: bad input, a missing file, an unknown name, an unreachable server."""
-
-
-class PluginError(PlanKGError):
-    """A plugin broke a rule of the plugin system, such as registering a name another plugin owns."""

@@ -22,22 +22,6 @@ from plan_kg.errors import PlanKGError
 from plan_kg.metrics import NAMES as METRICS
 from plan_kg.protocols import Dataset
 
-PLANNERS = ("plan", "plan-execute", "plan-paper", "llmap", "vanilla", "chain", "nearest-task", "second-human",
-            "reference")
-ABLATIONS: dict[str, dict[str, Any]] = {
-    "no-adaption": {"adaption": False},
-    "no-symbolic": {"symbolic": False},
-    "no-knowledge-translation": {"knowledge_translation": False},
-    "no-knowledge": {"knowledge": False},
-    "generate": {"selector": "generate"},
-    "no-length-stop": {"length_stop": False},
-    "no-repeat-penalty": {"repeat_penalty": 0.0},
-    "hints-in-prompt": {"hints_in_prompt": True},
-    "no-domain-knowledge": {"domain_hints": False, "hint_bonus": 0.0},
-}
-_NO_LM = {"nearest-task", "second-human", "reference"}
-CHAIN_EXEMPLARS = 1  # the most similar shipped exemplar; [baselines] chain_exemplars in config.toml
-
 
 @dataclass
 class Options:
@@ -57,9 +41,12 @@ class Options:
 
 
 def planner_names(options: Options) -> list[str]:
-    unknown = [name for name in options.planners if name not in PLANNERS]
-    if unknown:
-        raise PlanKGError(f"unknown planner {unknown[0]!r}; choose from: {', '.join(PLANNERS)}")
+    """The planners to run: those asked for, with PLAN first where ablations are asked for, each
+    ablation ``a`` as the planner ``plan-a`` right after it."""
+    from plan_kg.planner import ABLATIONS
+
+    for name in options.planners:
+        plugins.planner(name)  # an unknown name is an error that lists the planners
     bad = [name for name in options.ablations if name not in ABLATIONS]
     if bad:
         raise PlanKGError(f"unknown ablation {bad[0]!r}; choose from: {', '.join(ABLATIONS)}")
@@ -81,17 +68,18 @@ def select_tasks(dataset: Dataset, setting: str, seed: int, constructed: bool) -
     return dataset.tasks(setting)
 
 
-class Planners:
-    """Builds each planner on first use, sharing one backend, translator and admissible step set."""
+class EvaluationContext:
+    """What planner plugins share in one evaluation: the PLAN planner (its backend, domain and admissible
+    steps serve the baselines too), the translator and the dataset's program pool; each planner is built on
+    first use (``register_planners`` in plan_kg.hookspecs)."""
 
     def __init__(self, dataset: Dataset, options: Options):
         self.dataset = dataset
         self.options = options
         self.built: dict[str, Callable[[Example], dict]] = {}
-        self._base = None
-        self._backend = None
-        self._translator = None
-        self._pool = None
+        self._planner: Any = None
+        self._translator: Any = None
+        self._pool: Any = None
 
     def translator(self):
         if self._translator is None:
@@ -106,20 +94,20 @@ class Planners:
             self._pool = Pool(self.dataset.programs(), self.translator())
         return self._pool
 
-    def base(self):
-        """The PLAN planner; its backend, domain and admissible steps serve the baselines too."""
+    def plan_planner(self):
+        """The PLAN planner (a ``plan_kg.Planner``) on the dataset's domain, built once."""
         from plan_kg import Planner
 
-        if self._base is None:
+        if self._planner is None:
             steps_file = next((self.dataset.data_dir / name for name in ("actions.json", "steps.json")
                                if (self.dataset.data_dir / name).exists()), None)
             if steps_file is None:
                 raise PlanKGError(f"dataset folder {self.dataset.data_dir} has no actions.json or steps.json")
             domain = self.dataset.name if plugins.registered("domains", self.dataset.name) else str(steps_file)
-            self._base = Planner(backend=self.options.backend, model=self.options.model, domain=domain,
-                                 steps_file=str(steps_file), seed=self.options.seed)
-            self._base.admissible()  # embeds the steps once (cached on disk)
-        return self._base
+            self._planner = Planner(backend=self.options.backend, model=self.options.model, domain=domain,
+                                    steps_file=str(steps_file), seed=self.options.seed)
+            self._planner.admissible()  # embeds the steps once (cached on disk)
+        return self._planner
 
     def nearest(self, example: Example) -> Example | None:
         """The most similar other task in the pool: LLMaP's one exemplar."""
@@ -136,61 +124,11 @@ class Planners:
 
     def get(self, name: str) -> Callable[[Example], dict]:
         if name not in self.built:
-            self.built[name] = self._build(name)
+            self.built[name] = plugins.planner(name)(self)
         return self.built[name]
 
-    def _build(self, name: str) -> Callable[[Example], dict]:
-        from plan_kg import baselines
-        from plan_kg.planner import PRESETS
 
-        if name == "nearest-task":
-            return lambda example: baselines.nearest_task(example, self.pool())
-        if name == "second-human":
-            return lambda example: baselines.second_human(example, self.pool())
-        if name == "reference":  # the task's own reference program: the ceiling of the execution metrics
-            return lambda example: {"steps": list(example.steps)}
-        base = self.base()
-        seed, done = self.options.seed, base.domain.done
-        limits = {"max_steps": base.settings.max_steps, "threshold": base.settings.threshold}
-        if name == "plan-paper":
-            # The paper's method as the earlier tables ran it: the nearest other task's program as the one
-            # exemplar (LLMaP's), free generation translated to the nearest admissible step.
-            paper = base.with_settings(**PRESETS["paper"])
-            return lambda example: _plan_result(paper.plan(example.task, exemplar=self.exemplar(example)))
-        if name.startswith("plan"):
-            if name == "plan-execute":  # PLAN with the simulator in the loop (docs/execution.md)
-                planner = base.with_settings(execute=True)
-            else:
-                planner = base if name == "plan" else base.with_settings(**ABLATIONS[name[len("plan-"):]])
-
-            def run_plan(example: Example) -> dict:
-                from plan_kg.execution.metrics import task_environment
-
-                # The pool without the task under test, most similar last, as the planner retrieves.
-                programs = self.pool().nearest(example, planner.settings.retrieve)[::-1]
-                # With the simulator, each step runs in the task's environment, the one the metrics judge in.
-                environment = task_environment(tuple(example.steps)) if planner.settings.execute else None
-                return _plan_result(planner.plan(example.task, programs=programs, environment=environment))
-
-            return run_plan
-        admissible = base.admissible()
-        if name == "vanilla":
-            return lambda example: baselines.vanilla(example, base.backend, admissible, done=done, seed=seed, **limits)
-        if name == "chain":
-            count = int(config.setting("baselines", "chain_exemplars", None, CHAIN_EXEMPLARS))
-            chains = baselines.Pool(self.dataset.chain_exemplars(), self.translator())
-            return lambda example: baselines.chain(example, base.backend, admissible, chains.nearest(example, count),
-                                                   done=done, seed=seed, **limits)
-        settings = baselines.LLMaPSettings.resolve()
-
-        def run_llmap(example: Example) -> dict:
-            return baselines.llmap(example, base.backend, admissible, self.nearest(example), settings=settings,
-                                   max_steps=limits["max_steps"], done=done, seed=seed)
-
-        return run_llmap
-
-
-def _plan_result(plan) -> dict:
+def plan_result(plan) -> dict:
     return {"steps": plan.steps, "trace": plan.trace, "timings": plan.timings}
 
 
@@ -254,7 +192,7 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
 
             workers.run(options.jobs, _worker_planners, (dataset, options), _worker_task, todo, arrived)
         else:
-            planners = Planners(dataset, options)
+            planners = EvaluationContext(dataset, options)
             for done, (name, example) in enumerate(todo):
                 if progress:
                     progress(done, len(todo), f"{name}: {example.task}")
@@ -266,15 +204,15 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
     return write_results(out, options, names, examples, records, list(metrics))
 
 
-def _worker_planners(dataset: Dataset, options: Options) -> Planners:
+def _worker_planners(dataset: Dataset, options: Options) -> EvaluationContext:
     """A worker process's planners, built once; one thread each, N workers sharing the machine's cores."""
     import torch
 
     torch.set_num_threads(1)
-    return Planners(dataset, options)
+    return EvaluationContext(dataset, options)
 
 
-def _worker_task(planners: Planners, task: tuple[str, Example]) -> dict:
+def _worker_task(planners: EvaluationContext, task: tuple[str, Example]) -> dict:
     return _run_one(*task, planners)
 
 
@@ -287,7 +225,7 @@ def _check_metrics(metrics: dict) -> None:
             raise PlanKGError(f"metric {name!r} cannot run: {type(error).__name__}: {error}") from None
 
 
-def _run_one(name: str, example: Example, planners: Planners) -> dict:
+def _run_one(name: str, example: Example, planners: EvaluationContext) -> dict:
     record: dict = {"planner": name, "id": example.id, "task": example.task, "reference": example.steps, "steps": None,
               "seconds": None, "error": None, "metrics": {}}
     planner = planners.get(name)  # a planner that cannot be built stops the run (PlanKGError)

@@ -1,7 +1,8 @@
 """Every hook a plan-kg plugin can implement.
 
 Each hook hands the plugin a ``register(name, thing)`` callback, so one plugin may register several
-things and name clashes are checked in one place (``plan_kg.plugins``).
+things and name clashes are checked in one place (``plan_kg.plugins``): the first registration of a name
+wins, a later one is refused with a warning.
 """
 
 from collections.abc import Callable
@@ -57,6 +58,11 @@ def register_scenes(register: Register) -> None:
 @hookspec
 def register_step_selectors(register: Register) -> None:
     """Register step selectors: ``register(name, factory)``; ``factory(**settings)`` returns a StepSelector."""
+
+
+@hookspec
+def register_planners(register: Register) -> None:
+    """Register evaluation planners: ``register(name, factory)``; ``factory(context)`` returns ``plan(example)``."""
 
 
 @hookspec

@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
 from functools import lru_cache
+from typing import Any
 
 from plan_kg import config, parsing, plugins
 from plan_kg.datasets import Example
@@ -92,6 +93,18 @@ class Settings:
 
 # The paper's PLAN as this project first implemented it (the README's earlier tables).
 PRESETS = {"paper": {"selector": "generate", "retrieve": 0, "domain_hints": False}}
+# The ablations: settings changed from PLAN's (``evaluate --ablation NAME`` runs the planner plan-NAME).
+ABLATIONS: dict[str, dict[str, Any]] = {
+    "no-adaption": {"adaption": False},
+    "no-symbolic": {"symbolic": False},
+    "no-knowledge-translation": {"knowledge_translation": False},
+    "no-knowledge": {"knowledge": False},
+    "generate": {"selector": "generate"},
+    "no-length-stop": {"length_stop": False},
+    "no-repeat-penalty": {"repeat_penalty": 0.0},
+    "hints-in-prompt": {"hints_in_prompt": True},
+    "no-domain-knowledge": {"domain_hints": False, "hint_bonus": 0.0},
+}
 
 
 @dataclass

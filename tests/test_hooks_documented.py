@@ -1,18 +1,20 @@
-"""In the manner of datasette: every hookspec is documented with its exact signature and tested."""
+"""In the manner of datasette: every hook the plugin manager knows is documented with its exact signature and
+has a ``test_hook_<name>`` test that exercises its contract (tests/test_hooks.py)."""
 
 import inspect
 from pathlib import Path
 
 import pytest
 
-from plan_kg import hookspecs
+from plan_kg import hookspecs, plugins
 
 ROOT = Path(__file__).resolve().parent.parent
-HOOKS = [name for name, fn in vars(hookspecs).items() if callable(fn) and hasattr(fn, "plan_kg_spec")]
+HOOKS = sorted(name for name, caller in vars(plugins.plugin_manager().hook).items()
+               if not name.startswith("_") and caller.has_spec())
 
 
-def test_there_are_hooks():
-    assert len(HOOKS) == 10
+def test_every_kind_has_its_hook():
+    assert sorted(plugins.KINDS.values()) == HOOKS
 
 
 @pytest.mark.parametrize("hook", HOOKS)
@@ -24,6 +26,7 @@ def test_hook_is_documented_with_its_signature(hook):
 
 
 @pytest.mark.parametrize("hook", HOOKS)
-def test_hook_is_exercised_by_a_test(hook):
-    others = [path for path in (ROOT / "tests").glob("test_*.py") if path.name != Path(__file__).name]
-    assert any(f"def {hook}(" in path.read_text(encoding="utf-8") for path in others)
+def test_hook_has_a_contract_test(hook):
+    import test_hooks
+
+    assert callable(getattr(test_hooks, f"test_hook_{hook}", None)), f"tests/test_hooks.py lacks test_hook_{hook}"

@@ -67,3 +67,12 @@ def test_translate_shares_loading_helpers_through_a_neutral_module():
     assert not any(i.startswith("plan_kg.backends.huggingface") for i in imports(modules()["plan_kg.translate"]))
     assert "plan_kg.loading.set_threads" in imports(modules()["plan_kg.backends.bart"])
     assert "plan_kg.kg.conceptnet.HOUSEHOLD_RELATIONS" not in imports(modules()["plan_kg.planner"])
+
+
+def test_no_built_in_plugin_module_shadows_a_getter():
+    # Importing plan_kg.plugins.X sets the package's attribute X: a getter of that name would be replaced.
+    from plan_kg import plugins
+
+    tree = ast.parse((PACKAGE / "plugins" / "__init__.py").read_text(encoding="utf-8"))
+    getters = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
+    assert getters & set(plugins.BUILTINS) == set()

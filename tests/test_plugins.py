@@ -6,10 +6,10 @@ import sys
 import textwrap
 
 import pytest
-from conftest import ROOT, run_plan_kg
+from conftest import DATA, ROOT, run_plan_kg
 
 from plan_kg import plugins
-from plan_kg.errors import PlanKGError, PluginError
+from plan_kg.errors import PlanKGError
 from plan_kg.hookspecs import hookimpl
 
 
@@ -234,18 +234,95 @@ def test_unknown_name_lists_valid_ones(mock_plugin):
         plugins.get("backends", "nope")
 
 
-def test_two_plugins_registering_one_name_is_an_error(mock_plugin):
+def test_a_name_registered_twice_keeps_the_first_owner_with_one_warning(mock_plugin, caplog):
     class Clash:
         @hookimpl
         def register_domains(self, register):
             register("mock-domain", object())
+            register("clash-domain", "kept")
 
     plugins.register_plugin(Clash(), name="clash")
     try:
-        with pytest.raises(PluginError, match="'mock-domain' is registered by both 'mock' and 'clash'"):
-            plugins.registry()
+        with caplog.at_level("WARNING", logger="plan_kg"):
+            registry = plugins.registry()
+        assert [r.getMessage() for r in caplog.records] == [
+            "domain 'mock-domain' of plugin 'clash' refused: 'mock' already registers it"]
+        assert registry.owners["domains"]["mock-domain"] == "mock"
+        assert plugins.get("domains", "mock-domain") is MockPlugin.things["domains"]
+        assert plugins.get("domains", "clash-domain") == "kept"  # the rest of the plugin still counts
     finally:
         plugins.unregister_plugin("clash")
+
+
+PLANNER_PLUGIN = """
+    import typer
+    from plan_kg.hookspecs import hookimpl
+
+
+    def first_steps(context):
+        # A planner that needs no model: each task's plan is the first program of the dataset's pool.
+        first = context.dataset.programs()[0]
+        return lambda example: {"steps": list(first.steps[:2]), "trace": {"from": first.task}}
+
+
+    def plan(task: str = typer.Argument(...)) -> None:
+        print("the plugin's plan")
+
+
+    def steps_count(task: str = typer.Argument(...)) -> None:
+        print(len(task.split()))
+
+
+    @hookimpl
+    def register_planners(register):
+        register("first-steps", first_steps)
+
+
+    @hookimpl
+    def register_commands(register):
+        register("plan", plan)
+        register("steps-count", steps_count)
+"""
+
+
+@pytest.fixture(scope="module")
+def planner_plugin_path(tmp_path_factory):
+    return make_package(tmp_path_factory.mktemp("planner"), "plannerplugin", PLANNER_PLUGIN)
+
+
+def test_plugin_package_adds_a_planner_that_evaluate_runs(planner_plugin_path, tmp_path):
+    env = {"PYTHONPATH": planner_plugin_path, "PLAN_KG_PLUGINS": "plannerplugin"}
+    out = tmp_path / "eval"
+    result = run_plan_kg("evaluate", "--dataset", "robothow", "--data", DATA / "robothow", "--planner", "first-steps",
+                         "--limit", 2, "--metric", "lcs", "--out", out, env=env)
+    assert result.returncode == 0, result.stderr
+    records = [json.loads(line) for line in (out / "plans.jsonl").read_text().splitlines()]
+    assert [r["planner"] for r in records] == ["first-steps", "first-steps"]
+    assert all(r["error"] is None and len(r["steps"]) == 2 and "lcs" in r["metrics"] for r in records)
+    assert records[0]["trace"]["from"] == "Write an email"  # the first program of tests/data/robothow
+    assert "| first-steps |" in result.stdout
+
+
+def test_plugin_command_named_like_a_built_in_is_refused_with_one_warning(planner_plugin_path):
+    env = {"PYTHONPATH": planner_plugin_path, "PLAN_KG_PLUGINS": "plannerplugin"}
+    result = run_plan_kg("steps-count", "Watch the TV", env=env)
+    assert (result.returncode, result.stdout) == (0, "3\n")
+    assert result.stderr.splitlines() == [
+        "Warning: command 'plan' of plugin 'plannerplugin' refused: 'cli' already registers it"]
+    built_in = run_plan_kg("plan", "--help", env=env)
+    assert "the plugin's plan" not in built_in.stdout and "Write a step-by-step plan" in built_in.stdout
+    listed = {p["name"]: p for p in json.loads(run_plan_kg("plugins", "--json", env=env).stdout)["plugins"]}
+    assert listed["plannerplugin"]["registered"]["commands"] == ["steps-count"]
+    assert listed["plannerplugin"]["registered"]["planners"] == ["first-steps"]
+    assert "plan" in listed["cli"]["registered"]["commands"]
+
+
+def test_unknown_planner_lists_the_registered_ones(tmp_path):
+    result = run_plan_kg("evaluate", "--dataset", "robothow", "--data", DATA / "robothow", "--planner", "nope",
+                         "--out", tmp_path / "eval")
+    assert result.returncode == 1
+    assert result.stderr.startswith("Error: unknown planner 'nope'; choose from: ")
+    assert all(name in result.stderr for name in ("chain", "llmap", "plan-no-adaption", "reference"))
 
 
 def test_misspelt_hook_registered_by_hand_is_caught():

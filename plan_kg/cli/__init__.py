@@ -2,7 +2,6 @@
 
 import importlib.metadata
 import logging
-import pkgutil
 import sys
 import traceback
 
@@ -42,11 +41,7 @@ def make_app() -> typer.Typer:
         if verbose:
             logging.getLogger("plan_kg").setLevel(logging.DEBUG)
 
-    # Every module of this package that has ``add_to(app)`` adds its commands.
-    for module in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        add_to = getattr(importlib.import_module(f"{__name__}.{module.name}"), "add_to", None)
-        if add_to is not None:
-            add_to(app)
+    # The built-in commands are plugins too (plan_kg/plugins/cli.py), registered first.
     for name, command in plugin_commands().items():
         if isinstance(command, typer.Typer):
             app.add_typer(command, name=name)

@@ -8,9 +8,9 @@ import typer
 from plan_kg.cli.output import err_console, print_json
 from plan_kg.errors import PlanKGError
 
-PLANNERS_HELP = ("plan, plan-execute (each step run in the task's environment first), plan-paper, llmap, vanilla, "
-                 "chain, nearest-task, second-human, reference (the task's own program); repeat "
-                 "(default: plan, llmap, vanilla).")
+PLANNERS_HELP = ("A planner plugin (plan-kg plugins lists them): plan, plan-execute (each step run in the task's "
+                 "environment first), plan-paper, llmap, vanilla, chain, nearest-task, second-human, reference (the "
+                 "task's own program), or a plugin's; repeat (default: plan, llmap, vanilla).")
 
 
 def evaluate(
@@ -75,7 +75,3 @@ def evaluate(
         return
     typer.echo((out / "summary.md").read_text(encoding="utf-8"), nl=False)  # markdown, unwrapped
     err_console.print(f"Plans, per-task metrics and the summary are in {out}")
-
-
-def add_to(app: typer.Typer) -> None:
-    app.command("evaluate")(evaluate)

@@ -64,7 +64,3 @@ def execute(
                      for i, s in enumerate(result.steps, 1)])
     if not result.executable:
         raise typer.Exit(2)
-
-
-def add_to(app: typer.Typer) -> None:
-    app.command("execute")(execute)

@@ -202,9 +202,3 @@ def subgraph(
         ["seed", "hop", "head", "relation", "tail", "weight"],
         [[e.seed, e.hop, e.head, e.relation, e.tail, e.weight] for e in edges],
     )
-
-
-def add_to(app: typer.Typer) -> None:
-    app.add_typer(import_app, name="import")
-    app.add_typer(kg_app, name="kg")
-    app.command("subgraph")(subgraph)

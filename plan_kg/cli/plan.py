@@ -157,7 +157,3 @@ def candidate_line(candidate: dict) -> str:
     source = candidate.get("source", "")
     why = f"{source}: {', '.join(parts)}" if source and parts else source or ", ".join(parts)
     return f"{candidate['step']} {candidate['score']:.2f} ({why})"
-
-
-def add_to(app: typer.Typer) -> None:
-    app.command("plan")(plan)

@@ -22,7 +22,3 @@ def list_plugins(json_output: bool = typer.Option(False, "--json", help="Print J
         for item in listing
     ]
     print_table("plan-kg plugins", ["plugin", "version", "built-in", "registered"], rows)
-
-
-def add_to(app: typer.Typer) -> None:
-    app.command("plugins")(list_plugins)

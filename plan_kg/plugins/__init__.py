@@ -23,8 +23,17 @@ from typing import Any
 import pluggy
 
 from plan_kg import config, hookspecs
-from plan_kg.errors import PlanKGError, PluginError
-from plan_kg.protocols import Backend, Dataset, GraphStore, Metric, RelationOperator, StepSelector, Translator
+from plan_kg.errors import PlanKGError
+from plan_kg.protocols import (
+    Backend,
+    Dataset,
+    GraphStore,
+    Metric,
+    PlannerFactory,
+    RelationOperator,
+    StepSelector,
+    Translator,
+)
 
 log = logging.getLogger("plan_kg")
 
@@ -39,6 +48,7 @@ KINDS = {
     "metrics": "register_metrics",
     "scenes": "register_scenes",
     "step_selectors": "register_step_selectors",
+    "planners": "register_planners",
     "commands": "register_commands",
 }
 # Singular nouns for messages such as "unknown backend 'x'".
@@ -52,6 +62,7 @@ NOUNS = {
     "metrics": "metric",
     "scenes": "scene",
     "step_selectors": "step selector",
+    "planners": "planner",
     "commands": "command",
 }
 
@@ -74,6 +85,8 @@ BUILTINS = (
     "metrics",
     "scenes",
     "selectors",
+    "planners",
+    "cli",
 )
 DEFAULT_BACKEND = "hf"
 DEFAULT_TRANSLATOR = "sentence-transformers"
@@ -159,15 +172,19 @@ def _drop_unknown_hooks(pm: pluggy.PluginManager) -> None:
 
 def register_plugin(plugin: object, name: str, version: str = "test") -> None:
     """Register a plugin object by hand (tests, notebooks); ``unregister_plugin`` removes it."""
+    global _registry
     pm = plugin_manager()
     pm.register(plugin, name=name)
     pm.check_pending()
     _infos[name] = PluginInfo(name, version, False)
+    _registry = None  # another object under a name seen before must not get the old registrations
 
 
 def unregister_plugin(name: str) -> None:
+    global _registry
     plugin_manager().unregister(name=name)
     _infos.pop(name, None)
+    _registry = None
 
 
 def plugins() -> list[PluginInfo]:
@@ -200,17 +217,17 @@ def _collect(result: Registry, kind: str, impl) -> None:
     staged: dict[str, object] = {}
 
     def register(name: str, thing: object) -> None:
-        owner = result.owners[kind].get(name)
-        if owner is not None or name in staged:
-            raise PluginError(
-                f"{NOUNS[kind]} {name!r} is registered by both {owner or impl.plugin_name!r} and {impl.plugin_name!r}"
-            )
+        # The first registration of a name wins (built-ins register first): a later one is refused, with
+        # one warning naming both owners, and the rest of that plugin still counts.
+        owner = result.owners[kind].get(name) or (impl.plugin_name if name in staged else None)
+        if owner is not None:
+            log.warning("%s %r of plugin %r refused: %r already registers it", NOUNS[kind], name,
+                        impl.plugin_name, owner)
+            return
         staged[name] = thing
 
     try:
         impl.function(register=register)
-    except PluginError:
-        raise
     except Exception as error:  # a plugin's own bug: skip what it registered here, keep the rest
         log.warning(
             "plugin %r failed in %s and was skipped: %s: %s",
@@ -324,6 +341,11 @@ def scene(name: str) -> dict:
 
 def step_selector(name: str, **settings) -> StepSelector:
     return get("step_selectors", name)(**settings)
+
+
+def planner(name: str) -> PlannerFactory:
+    """The factory of evaluation planner ``name``: ``factory(context)`` gives ``plan(example) -> dict``."""
+    return get("planners", name)
 
 
 def relation_operators() -> dict[str, RelationOperator]:

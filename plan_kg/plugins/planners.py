@@ -1,0 +1,113 @@
+"""The built-in planners of ``plan-kg evaluate``: PLAN, its ablations, plan-paper and plan-execute, and the
+baselines (llmap, vanilla, chain, nearest-task, second-human, reference).
+
+Each factory gets the evaluation's ``plan_kg.evaluation.EvaluationContext`` and returns a function from a
+task (``plan_kg.datasets.Example``) to ``{"steps": [...], "trace": {...}, "timings": {...}}``.
+"""
+
+from functools import partial
+
+from plan_kg import config
+from plan_kg.datasets import Example
+from plan_kg.hookspecs import hookimpl
+
+CHAIN_EXEMPLARS = 1  # the most similar shipped exemplar; [baselines] chain_exemplars in config.toml
+
+
+def plan(context, changes: dict | None = None):
+    """PLAN with ``changes`` to its settings (an ablation, the simulator in the loop)."""
+    from plan_kg.evaluation import plan_result
+    from plan_kg.execution.metrics import task_environment
+
+    base = context.plan_planner()
+    planner = base.with_settings(**changes) if changes else base
+
+    def run_plan(example: Example) -> dict:
+        # The pool without the task under test, most similar last, as the planner retrieves.
+        programs = context.pool().nearest(example, planner.settings.retrieve)[::-1]
+        # With the simulator, each step runs in the task's environment, the one the metrics judge in.
+        environment = task_environment(tuple(example.steps)) if planner.settings.execute else None
+        return plan_result(planner.plan(example.task, programs=programs, environment=environment))
+
+    return run_plan
+
+
+def plan_paper(context):
+    """The paper's method as the earlier tables ran it: the nearest other task's program as the one exemplar
+    (LLMaP's), free generation translated to the nearest admissible step."""
+    from plan_kg.evaluation import plan_result
+    from plan_kg.planner import PRESETS
+
+    paper = context.plan_planner().with_settings(**PRESETS["paper"])
+    return lambda example: plan_result(paper.plan(example.task, exemplar=context.exemplar(example)))
+
+
+def _limits(base) -> dict:
+    return {"max_steps": base.settings.max_steps, "threshold": base.settings.threshold}
+
+
+def vanilla(context):
+    from plan_kg import baselines
+
+    base = context.plan_planner()
+    admissible, seed, done, limits = base.admissible(), context.options.seed, base.domain.done, _limits(base)
+    return lambda example: baselines.vanilla(example, base.backend, admissible, done=done, seed=seed, **limits)
+
+
+def chain(context):
+    from plan_kg import baselines
+
+    base = context.plan_planner()
+    admissible, seed, done, limits = base.admissible(), context.options.seed, base.domain.done, _limits(base)
+    count = int(config.setting("baselines", "chain_exemplars", None, CHAIN_EXEMPLARS))
+    chains = baselines.Pool(context.dataset.chain_exemplars(), context.translator())
+    return lambda example: baselines.chain(example, base.backend, admissible, chains.nearest(example, count),
+                                           done=done, seed=seed, **limits)
+
+
+def llmap(context):
+    from plan_kg import baselines
+
+    base = context.plan_planner()
+    admissible, seed, done = base.admissible(), context.options.seed, base.domain.done
+    settings = baselines.LLMaPSettings.resolve()
+
+    def run_llmap(example: Example) -> dict:
+        return baselines.llmap(example, base.backend, admissible, context.nearest(example), settings=settings,
+                               max_steps=base.settings.max_steps, done=done, seed=seed)
+
+    return run_llmap
+
+
+def nearest_task(context):
+    from plan_kg import baselines
+
+    return lambda example: baselines.nearest_task(example, context.pool())
+
+
+def second_human(context):
+    from plan_kg import baselines
+
+    return lambda example: baselines.second_human(example, context.pool())
+
+
+def reference(context):
+    """The task's own reference program: the ceiling of the execution metrics."""
+    return lambda example: {"steps": list(example.steps)}
+
+
+@hookimpl
+def register_planners(register):
+    from plan_kg.planner import ABLATIONS
+
+    register("plan", plan)
+    register("plan-execute", partial(plan, changes={"execute": True}))  # docs/execution.md
+    register("plan-paper", plan_paper)
+    for name, changes in ABLATIONS.items():
+        register(f"plan-{name}", partial(plan, changes=changes))
+    register("llmap", llmap)
+    register("vanilla", vanilla)
+    register("chain", chain)
+    register("nearest-task", nearest_task)
+    register("second-human", second_human)
+    register("reference", reference)
