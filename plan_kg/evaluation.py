@@ -38,6 +38,7 @@ class Options:
     backend: str | None = None
     model: str | None = None
     jobs: int = 1  # worker processes planning at once (see plan_kg.workers)
+    backend_options: dict = field(default_factory=dict)  # the backend's own (plan_kg.plugins.backend_options)
 
 
 def planner_names(options: Options) -> list[str]:
@@ -105,7 +106,8 @@ class EvaluationContext:
                 raise PlanKGError(f"dataset folder {self.dataset.data_dir} has no actions.json or steps.json")
             domain = self.dataset.name if plugins.registered("domains", self.dataset.name) else str(steps_file)
             self._planner = Planner(backend=self.options.backend, model=self.options.model, domain=domain,
-                                    steps_file=str(steps_file), seed=self.options.seed)
+                                    steps_file=str(steps_file), seed=self.options.seed,
+                                    backend_options=self.options.backend_options)
             self._planner.admissible()  # embeds the steps once (cached on disk)
         return self._planner
 
@@ -160,13 +162,17 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
     """Run every planner on every task not yet finished in ``options.out``; return the summary."""
     dataset = plugins.dataset(options.dataset, options.data_dir)
     names = planner_names(options)
+    plugins.backend_options(options.backend, options.backend_options)  # a misspelt option fails before any work
     metrics = {name: plugins.metric(name) for name in options.metrics}
     examples = select_tasks(dataset, options.setting, options.seed, options.constructed)[: options.limit]
     out = Path(options.out)
     out.mkdir(parents=True, exist_ok=True)
-    _check_run(out, {"dataset": options.dataset, "data_dir": str(dataset.data_dir), "setting": options.setting,
-                     "seed": options.seed, "constructed": options.constructed, "backend": options.backend,
-                     "model": options.model})
+    meta = {"dataset": options.dataset, "data_dir": str(dataset.data_dir), "setting": options.setting,
+            "seed": options.seed, "constructed": options.constructed, "backend": options.backend,
+            "model": options.model}
+    if options.backend_options:  # only where given, so that a run from before options existed resumes
+        meta["backend_options"] = options.backend_options
+    _check_run(out, meta)
     path = out / "plans.jsonl"
     records = _read_records(path)
     todo = [(name, example) for name in names for example in examples

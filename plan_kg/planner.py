@@ -179,7 +179,9 @@ class Planner:
         self.seed = seed
         parsing.check_tagger()
         # Names are checked before any model loads, so a typo fails in a second, not after a minute.
-        backend_factory = plugins.backend_factory(config.setting("plan", "backend", backend))
+        backend_name = config.setting("plan", "backend", backend)
+        backend_factory = plugins.backend_factory(backend_name)
+        backend_options = plugins.backend_options(backend_name, backend_options)
         self.translator_name = config.setting("plan", "translator", translator, plugins.DEFAULT_TRANSLATOR)
         plugins.check_translator(self.translator_name)
         self.translator_model = config.setting("plan", "translator_model", translator_model)
@@ -192,9 +194,15 @@ class Planner:
         # transformers from two threads at once can fail in its lazy module.
         self.translator.embed(["warm up"])
         admissible = in_background(self.admissible)
-        self.backend = backend_factory(model=config.setting("plan", "model", model), **(backend_options or {}))
+        self.backend = backend_factory(model=config.setting("plan", "model", model), **backend_options)
         admissible()
         self.operators = plugins.relation_operators()
+        self.notes: list[str] = []
+        scores = hasattr(self.backend, "score")
+        if settings.get("selector") is None and self.settings.selector == "score" and not scores:
+            # An API backend gives no scores of given text: its default is the paper's selector.
+            self.settings = replace(self.settings, selector="generate")
+            self.notes.append(f"the {self.backend.name!r} backend cannot score steps: the generate selector wrote them")
         self.selector = plugins.step_selector(self.settings.selector, **asdict(self.settings))
         self._pool: Pool | None = None
 
@@ -313,7 +321,7 @@ class Planner:
         if checker is not None:
             timings["execution"] += checker.seconds  # the simulator's time, outside the selector's
         timings["total"] = sum(timings.values())
-        notes = []
+        notes = list(self.notes)
         if s.knowledge and not seeds:
             notes.append("no known concept in the task: planned with the language model alone")
         trace = {

@@ -36,8 +36,9 @@ def train_tokenizer(special_tokens):
     return tokenizer
 
 
-def build_tiny_gpt2(path):
-    """A randomly initialised two-layer GPT-2 with its own tokenizer (and a chat template), saved to ``path``."""
+def build_tiny_gpt2(path, positions=256):
+    """A randomly initialised two-layer GPT-2 with its own tokenizer (and a chat template), saved to ``path``;
+    ``positions`` tokens of context."""
     import torch
     from transformers import GPT2Config, GPT2LMHeadModel, PreTrainedTokenizerFast
 
@@ -46,7 +47,7 @@ def build_tiny_gpt2(path):
         tokenizer_object=train_tokenizer(["<|endoftext|>"]), eos_token="<|endoftext|>", bos_token="<|endoftext|>"
     )
     tokenizer.chat_template = "{% for m in messages %}{{ m['role'] }}: {{ m['content'] }}\n{% endfor %}assistant:"
-    config = GPT2Config(vocab_size=len(tokenizer), n_positions=256, n_embd=32, n_layer=2, n_head=2)
+    config = GPT2Config(vocab_size=len(tokenizer), n_positions=positions, n_embd=32, n_layer=2, n_head=2)
     config.bos_token_id = config.eos_token_id = tokenizer.eos_token_id
     GPT2LMHeadModel(config).save_pretrained(path)
     tokenizer.save_pretrained(path)

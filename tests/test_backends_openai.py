@@ -14,7 +14,7 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-from conftest import free_port
+from conftest import free_port, run_plan_kg
 from test_backends import PROMPT, build_tiny_gpt2
 
 from plan_kg import plugins
@@ -28,7 +28,8 @@ SECRET = "sk-test-never-shown-0123456789"
 @pytest.fixture(scope="session")
 def served_model(tmp_path_factory):
     pytest.importorskip("fastapi", reason="transformers[serving] is not installed")
-    model = build_tiny_gpt2(tmp_path_factory.mktemp("served-gpt2"))
+    # Context enough for a whole plan's prompt: its tokenizer has a few hundred tokens, about one a character.
+    model = build_tiny_gpt2(tmp_path_factory.mktemp("served-gpt2"), positions=4096)
     port = free_port()
     serve = [str(Path(sys.executable).with_name("transformers")), "serve", model]
     serve += ["--host", "127.0.0.1", "--port", str(port), "--device", "cpu", "--log-level", "warning"]
@@ -77,6 +78,37 @@ def test_chat_completions(served_model):
     remote = OpenAICompatible(model=model, base_url=base_url, chat=True)
     [[answer], [other]] = remote.generate([PROMPT, "Task: Wash dishes\nStep 1:"], GenerationOptions(max_new_tokens=6))
     assert isinstance(answer.text, str) and "\n" not in answer.text and "\n" not in other.text
+
+
+def test_plan_command_reaches_the_server_through_backend_options(served_model):
+    model, base_url = served_model
+    result = run_plan_kg("plan", "Watch TV", "--backend", "openai", "--model", model, "-o", "base_url", base_url,
+                         "-o", "retries", "0", "--json")
+    assert result.returncode == 0, result.stderr
+    plan = json.loads(result.stdout)
+    robothow = set(plugins.domain("robothow").steps)
+    assert plan["trace"]["steps"] and all(step in robothow for step in plan["steps"])
+    # Every line the server wrote is in the trace: the model was asked, through the URL given by -o.
+    assert all(isinstance(s["generated"], str) for s in plan["trace"]["steps"])
+    assert plan["trace"]["settings"]["selector"] == "generate"  # the API gives no scores of given steps
+    assert any("cannot score steps" in note for note in plan["trace"]["notes"])
+
+
+def test_unknown_backend_option_lists_the_valid_ones():
+    result = run_plan_kg("plan", "Watch TV", "--backend", "openai", "-o", "threads", "2")
+    assert result.returncode == 1
+    assert result.stderr.splitlines()[-1] == ("Error: backend 'openai' has no option 'threads'; its options: "
+                                              "base_url, api_key, chat, timeout, retries, backoff, logprobs")
+
+
+def test_backend_options_from_config_toml(tmp_path, monkeypatch):
+    monkeypatch.setenv("PLAN_KG_HOME", str(tmp_path))
+    (tmp_path / "config.toml").write_text('[backends.openai]\nbase_url = "http://127.0.0.1:9/v1"\nretries = 0\n')
+    options = plugins.backend_options("openai", {"timeout": "2.5"})
+    assert (options["base_url"], options["retries"], options["timeout"]) == ("http://127.0.0.1:9/v1", 0, 2.5)
+    (tmp_path / "config.toml").write_text("[backends.hf]\nthread = 2\n")
+    with pytest.raises(PlanKGError, match="backend 'hf' has no option 'thread'; its options: threads, device"):
+        plugins.backend_options("hf")
 
 
 def test_wrong_model_is_one_clear_error(served_model):

@@ -4,7 +4,7 @@ import csv
 import json
 
 import pytest
-from conftest import DATA
+from conftest import DATA, run_plan_kg
 from test_datasets import write_layout
 
 from plan_kg import plugins
@@ -171,3 +171,12 @@ def test_plugin_dataset_and_metric(cli, kitchen_plugin, tmp_path):
     assert result["dataset"] == "kitchen" and result["tasks"] == 3
     assert result["summary"]["nearest-task"]["steps_ratio"] > 0
     assert "`steps_ratio`: a plugin metric" in (tmp_path / "out" / "summary.md").read_text(encoding="utf-8")
+
+
+def test_a_misspelt_backend_option_fails_before_any_work(tmp_path):
+    result = run_plan_kg("evaluate", "--dataset", "robothow", "--data", DATA / "robothow", "--planner", "vanilla",
+                         "-o", "thread", "1", "--out", tmp_path / "out")
+    assert result.returncode == 1
+    assert result.stderr.splitlines() == ["Error: backend 'hf' has no option 'thread'; its options: threads, device, "
+                                          "reuse_cache"]
+    assert not (tmp_path / "out" / "plans.jsonl").exists()

@@ -10,7 +10,7 @@ from plan_kg.generation import Candidate
 _loaded: dict[tuple, object] = {}
 
 
-def shared(cls, model: str | None, options: dict):
+def one_per_process(cls, model: str | None, options: dict):
     """One instance per process for each (backend, model, options): a second Planner does not reload the model."""
     model = model or cls.default_model  # None and the default's name are the same model
     try:

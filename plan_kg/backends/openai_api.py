@@ -56,7 +56,7 @@ class OpenAICompatible:
         self._api_key = api_key or os.environ.get("OPENAI_API_KEY") or None
         # Local servers (vLLM, llama.cpp, transformers serve) take requests without a key; OpenAI does not.
         if self._api_key is None and urllib.parse.urlparse(self.base_url).hostname == "api.openai.com":
-            raise PlanKGError("OPENAI_API_KEY is not set: export it, or pass --base-url for a local server")
+            raise PlanKGError("OPENAI_API_KEY is not set: export it, or give a local server's URL: -o base_url URL")
         self.chat = is_chat_model(self.model) if chat is None else bool(chat)
         self.timeout = float(timeout)
         self.retries = int(retries)

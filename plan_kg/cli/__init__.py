@@ -50,6 +50,27 @@ def make_app() -> typer.Typer:
     return app
 
 
+OPTION_FLAGS = ("-o", "--option")
+PAIR = "\x1f"  # joins KEY and VALUE of ``-o KEY VALUE`` into the one value Typer's list options take
+
+
+def pair_options(args: list[str]) -> list[str]:
+    """``-o KEY VALUE`` as one argument, ``-o KEY<PAIR>VALUE``: Typer has no option of two values that repeats
+    (click's ``nargs=2, multiple=True``). ``plan_kg.cli.plan.backend_options`` splits them again."""
+    paired: list[str] = []
+    i = 0
+    while i < len(args):
+        if args[i] == "--":
+            return paired + args[i:]
+        if args[i] in OPTION_FLAGS and i + 2 < len(args) and not args[i + 1].startswith("-"):
+            paired += [args[i], f"{args[i + 1]}{PAIR}{args[i + 2]}"]
+            i += 3
+            continue
+        paired.append(args[i])
+        i += 1
+    return paired
+
+
 def _setup_logging() -> None:
     logger = logging.getLogger("plan_kg")
     if not logger.handlers:
@@ -76,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     _verbose = False
     _setup_logging()
     try:
-        result = make_app()(args=argv, prog_name="plan-kg", standalone_mode=False)
+        args = pair_options(sys.argv[1:] if argv is None else list(argv))
+        result = make_app()(args=args, prog_name="plan-kg", standalone_mode=False)
         if result == 130:  # Typer turns Ctrl-C into a silent exit code 130
             _error("interrupted")
         return result if isinstance(result, int) else 0

@@ -6,6 +6,7 @@ from typing import Annotated
 import typer
 
 from plan_kg.cli.output import err_console, print_json
+from plan_kg.cli.plan import OPTION_HELP, backend_options
 from plan_kg.errors import PlanKGError
 
 PLANNERS_HELP = ("A planner plugin (plan-kg plugins lists them): plan, plan-execute (each step run in the task's "
@@ -27,12 +28,16 @@ def evaluate(
     ] = None,
     metric: Annotated[list[str] | None, typer.Option("--metric", help="A metric; repeat (default: all five).")] = None,
     limit: int = typer.Option(None, help="Only the first N tasks."),
-    seed: int = typer.Option(0, help="Seed of the planners and of constructed counterfactual tasks."),
+    seed: int = typer.Option(0, help="Seed of the sampling planners (llmap) and of constructed counterfactual "
+                             "tasks; the greedy ones (plan and its ablations, vanilla, chain) plan alike "
+                             "whatever the seed."),
     constructed: bool = typer.Option(
         False, "--constructed", help="Build the counterfactual tasks with --seed instead of the shipped ones."
     ),
     backend: str = typer.Option(None, help="Generation backend (default: hf)."),
     model: str = typer.Option(None, help="Model name or path for the backend."),
+    option: Annotated[list[str] | None, typer.Option(
+        "--option", "-o", metavar="KEY VALUE", help=OPTION_HELP)] = None,
     jobs: int = typer.Option(1, help="Plan in N worker processes at once (each loads the model once, one thread)."),
     json_output: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
@@ -47,7 +52,8 @@ def evaluate(
     if jobs < 1:
         raise PlanKGError("--jobs must be at least 1")
     options = Options(dataset=dataset, out=out, data_dir=data, setting=setting, limit=limit, seed=seed,
-                      constructed=constructed, backend=backend, model=model, jobs=jobs)
+                      constructed=constructed, backend=backend, model=model, jobs=jobs,
+                      backend_options=backend_options(option))
     if planner:
         options.planners = list(planner)
     if ablation:

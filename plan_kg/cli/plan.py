@@ -1,10 +1,32 @@
 """``plan-kg plan TASK``: write a plan, print its steps (``--explain`` for the trace, ``--json``)."""
 
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 
 from plan_kg.cli.output import console, err_console, print_json, print_table
+from plan_kg.errors import PlanKGError
+
+OPTION_HELP = ("A backend option, repeatable: -o threads 2 (hf, bart), -o base_url http://127.0.0.1:8000/v1 "
+               "(openai); the same keys as [backends.NAME] in config.toml. An unknown key lists the valid ones.")
+SEED_HELP = ("Seed of sampling (passed to the backend with each request); PLAN decodes greedily, so its plan "
+             "is the same whatever the seed.")
+
+
+def backend_options(pairs: list[str] | None) -> dict[str, str]:
+    """``-o KEY VALUE`` pairs (joined by ``plan_kg.cli.pair_options``) as a dict; the backend's options class
+    reads each value as its type."""
+    from plan_kg.cli import PAIR
+
+    options: dict[str, str] = {}
+    for pair in pairs or []:
+        key, separator, value = pair.partition(PAIR)
+        if not separator:
+            raise PlanKGError(f"-o takes a key and a value: -o KEY VALUE, got -o {pair}")
+        if key in options:
+            raise PlanKGError(f"backend option {key!r} given twice")
+        options[key] = value
+    return options
 
 
 def plan(
@@ -17,7 +39,7 @@ def plan(
     steps_file: str = typer.Option(None, help="The admissible steps file of a domain that needs one (wikihow)."),
     store: str = typer.Option(None, help="Graph store (default: sqlite)."),
     db: str = typer.Option(None, help="The embedded store's file."),
-    seed: int = typer.Option(0, help="Random seed; the same seed gives the same plan."),
+    seed: int = typer.Option(0, help=SEED_HELP),
     hops: int = typer.Option(None, help="Subgraph hops, 1 to 3 (default 3)."),
     top_k: int = typer.Option(None, help="Edges kept per hop (default 10)."),
     max_steps: int = typer.Option(None, help="Most steps in a plan (default 20)."),
@@ -37,7 +59,8 @@ def plan(
     execute: bool = typer.Option(False, "--execute", help="Run each step in VirtualHome's simulator before "
                                  "accepting it; a failing step gives way to the next candidate."),
     scene: str = typer.Option(None, help="The scene of --execute (default TrimmedTestScene1)."),
-    threads: int = typer.Option(None, help="CPU threads for a local backend."),
+    option: Annotated[list[str] | None, typer.Option(
+        "--option", "-o", metavar="KEY VALUE", help=OPTION_HELP)] = None,
     explain: bool = typer.Option(False, "--explain", help="Show entities, edges, prompts and each step's match."),
     json_output: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
@@ -62,6 +85,7 @@ def plan(
         "execute": True if execute else None,
         "scene": scene,
     }
+    options = backend_options(option)
     err_console.print("Loading models and the knowledge graph ...")
     planner = Planner(
         backend=backend,
@@ -73,7 +97,7 @@ def plan(
         store=store,
         store_options={"db": db} if db else None,
         seed=seed,
-        backend_options={"threads": threads} if threads else None,
+        backend_options=options,
         preset=preset,
         **{key: value for key, value in settings.items() if value is not None},
     )

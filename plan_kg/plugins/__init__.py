@@ -279,9 +279,21 @@ def backend_factory(name: str | None = None):
     return get("backends", name or DEFAULT_BACKEND)
 
 
+def backend_options(name: str | None = None, given: dict | None = None) -> dict:
+    """Backend ``name``'s options: ``[backends.NAME]`` in config.toml, overridden by ``given``, checked and typed
+    by the backend's options class where its factory names one (``factory.options``, a
+    ``plan_kg.backends.options.BackendOptions``): an unknown key is an error that lists the valid ones."""
+    name = name or DEFAULT_BACKEND
+    factory = backend_factory(name)
+    configured = config.load_config().get("backends", {}).get(name, {})
+    merged = {**(configured if isinstance(configured, dict) else {}), **(given or {})}
+    kind = getattr(factory, "options", None)
+    return kind.parse(name, merged).to_dict() if kind is not None else merged
+
+
 def backend(name: str | None = None, model: str | None = None, **options) -> Backend:
-    """A generation backend made with ``model`` and the backend's own ``options``."""
-    return backend_factory(name)(model=model, **options)
+    """A generation backend made with ``model`` and the backend's own ``options`` (see ``backend_options``)."""
+    return backend_factory(name)(model=model, **backend_options(name, options))
 
 
 def check_translator(name: str | None = None) -> None:

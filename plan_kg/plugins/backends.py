@@ -1,31 +1,65 @@
 """The built-in generation backends: "hf" (causal LMs), "bart" (seq2seq mask infilling), "openai" (HTTP API).
 
-Each factory returns one shared instance per (model, options) in a process, so a model loads once.
+Each factory checks its options against its options class (an unknown key is one ``Error:`` line listing the
+valid ones) and returns one shared instance per (model, options) in a process, so a model loads once.
 """
 
-from plan_kg.backends import shared
+from dataclasses import dataclass
+
+from plan_kg.backends import one_per_process
+from plan_kg.backends.options import BackendOptions
 from plan_kg.hookspecs import hookimpl
 
 
+@dataclass(frozen=True)
+class HFOptions(BackendOptions):
+    threads: int | None = 1  # CPU threads for torch (one is fastest on a small shared machine)
+    device: str = "cpu"
+    reuse_cache: bool = True  # keep the prompt's key/value cache between steps (off only to measure it)
+
+
+@dataclass(frozen=True)
+class BartOptions(BackendOptions):
+    threads: int | None = 1
+    device: str = "cpu"
+
+
+@dataclass(frozen=True)
+class OpenAIOptions(BackendOptions):
+    base_url: str | None = None  # default: OPENAI_BASE_URL, else OpenAI's own
+    api_key: str | None = None  # default: OPENAI_API_KEY
+    chat: bool | None = None  # the chat endpoint; default: by the model's name
+    timeout: float = 60.0  # seconds per request
+    retries: int = 3
+    backoff: float = 1.0  # seconds before the first retry, doubled each time
+    logprobs: bool = True  # ask for token log-probabilities
+
+
 def hf(model: str | None = None, **options):
-    """A causal LM: a name, a path, a .gguf file or an alias (default gemma-3-270m); options: threads, device."""
+    """A causal LM: a name, a path, a .gguf file or an alias (default gemma-3-270m)."""
     from plan_kg.backends.huggingface import CausalLM
 
-    return shared(CausalLM, model, options)
+    return one_per_process(CausalLM, model, HFOptions.parse("hf", options).to_dict())
 
 
 def bart(model: str | None = None, **options):
-    """A seq2seq LM by mask infilling (default facebook/bart-large); options: threads, device."""
+    """A seq2seq LM by mask infilling (default facebook/bart-large)."""
     from plan_kg.backends.bart import Seq2SeqLM
 
-    return shared(Seq2SeqLM, model, options)
+    return one_per_process(Seq2SeqLM, model, BartOptions.parse("bart", options).to_dict())
 
 
 def openai(model: str | None = None, **options):
-    """An OpenAI-compatible API (default gpt-3.5-turbo-instruct); options: base_url, chat, timeout, retries."""
+    """An OpenAI-compatible API (default gpt-3.5-turbo-instruct)."""
     from plan_kg.backends.openai_api import OpenAICompatible
 
-    return shared(OpenAICompatible, model, options)
+    return one_per_process(OpenAICompatible, model, OpenAIOptions.parse("openai", options).to_dict())
+
+
+# What plan_kg.plugins.backend_options checks a backend's options with, before any model loads.
+hf.options = HFOptions  # type: ignore[attr-defined]
+bart.options = BartOptions  # type: ignore[attr-defined]
+openai.options = OpenAIOptions  # type: ignore[attr-defined]
 
 
 @hookimpl
