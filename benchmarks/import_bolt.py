@@ -2,7 +2,7 @@
 
     python benchmarks/import_bolt.py DUMP [--rows N] [--work /work/bench-data/bolt]
 
-Starts ArcadeDB's Bolt server (benchmarks/kg_arcadedb.py) in a fresh folder, then runs ``plan-kg import
+Starts ArcadeDB's Bolt server (tests/arcadedb_server.py) in a fresh folder, then runs ``plan-kg import
 conceptnet DUMP --store neo4j --json`` in a child process, as a user would. ``--rows N`` imports the first N
 rows of DUMP alone (written to a gzip beside it first, not timed). Reports the import's own summary, the
 client's peak resident memory (``ru_maxrss`` of the child), the server's (``VmHWM`` of its process: the JVM

@@ -5,7 +5,7 @@
 Imports ../shared/data/conceptnet/cn100k.tsv and a generated ConceptNet-shaped graph (skewed degrees: a few
 hub concepts with thousands of edges, most with one or two) into fresh stores, then times ``subgraph`` for
 100 seeds at 1, 2 and 3 hops (top-k 10); it also times the ConceptNet reader alone on each file. The Bolt
-store runs against ArcadeDB started by benchmarks/kg_arcadedb.py (or NEO4J_URI etc. when set); ``--bolt-edges
+store runs against ArcadeDB started by tests/arcadedb_server.py (or NEO4J_URI etc. when set); ``--bolt-edges
 N`` also imports the first N generated edges over Bolt. The machine is shared: the report carries the load
 average before and after, and only ratios within one run compare well. Not part of the test suite.
 """
@@ -94,7 +94,7 @@ def start_arcadedb(root: Path):
     server = subprocess.Popen(
         [
             sys.executable,
-            str(ROOT / "benchmarks" / "kg_arcadedb.py"),
+            str(ROOT / "tests" / "arcadedb_server.py"),
             str(root),
             str(ports[0]),
             str(ports[1]),

@@ -23,7 +23,7 @@ DROPPED_TAGS = {"DT", "PRP$"}
 MAX_TASK_CHARS = 500  # a task is a line; anything longer is a mistake, and would swamp the prompt
 
 
-def normalise_task(task: str) -> str:
+def normalize_task(task: str) -> str:
     """Collapse white space and control characters; refuse a task with no words, or one too long."""
     text = " ".join(re.sub(r"[\x00-\x1f\x7f]", " ", task).split())
     if not text:
@@ -75,7 +75,7 @@ def entities(task: str, max_words: int = 64) -> list[str]:
     import nltk
     from nltk.tokenize import wordpunct_tokenize
 
-    text = normalise_task(task).lower()
+    text = normalize_task(task).lower()
     words = [word for word in wordpunct_tokenize(text) if any(ch.isalnum() for ch in word)][:max_words]
     tree = nltk.RegexpParser(GRAMMAR).parse(tag(words)) if words else []
     found = [" ".join(words)]

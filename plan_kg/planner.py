@@ -242,7 +242,7 @@ class Planner:
             timings[name] = timings.get(name, 0.0) + now - clock
             clock = now
 
-        task = parsing.normalise_task(task)
+        task = parsing.normalize_task(task)
         entities = parsing.entities(task)
         lap("parsing")
 

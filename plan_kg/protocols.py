@@ -46,7 +46,7 @@ class ScoringBackend(Backend, Protocol):
 
 
 class Translator(Protocol):
-    """An embedding model: one L2-normalised row per text."""
+    """An embedding model: one L2-normalized row per text."""
 
     name: str
     model_id: str  # names the exact model; part of the embedding cache's key

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from plan_kg.protocols import Admissible, Backend, StepSelector
 from plan_kg.selection import GenerateSelector, StepContext, build_prompt
 
-__all__ = ["Written", "build_prompt", "repeated_block", "write_plan"]
+__all__ = ["StepLoopResult", "build_prompt", "repeated_block", "write_plan"]
 
 SHORTLIST_SHOWN = 8  # candidates kept in each step's trace
 
@@ -30,7 +30,7 @@ def repeated_block(steps: list[str]) -> int:
 
 
 @dataclass
-class Written:
+class StepLoopResult:
     steps: list[str]
     trace: list[dict]
     stop_reason: str
@@ -51,7 +51,7 @@ def write_plan(
     seed: int | None = 0,
     done: str = "Done",
     accept: Callable[[str, list[str]], bool] | None = None,
-) -> Written:
+) -> StepLoopResult:
     """Write a plan step by step; ``admissible=None`` keeps the generated text (an open domain).
 
     ``selector`` defaults to the paper's (generate and translate). ``accept(step, steps)`` may refuse a
@@ -60,7 +60,7 @@ def write_plan(
     """
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed)
-    written = Written([], [], "max_steps")
+    written = StepLoopResult([], [], "max_steps")
     while len(written.steps) < max_steps:
         started = time.perf_counter()
         choice = selector.choose(context, written.steps)

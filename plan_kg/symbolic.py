@@ -18,12 +18,12 @@ PHASES = {
 
 
 @dataclass
-class Structured:
+class ProceduralPrompt:
     sentences: list[str]
     skipped: Counter = field(default_factory=Counter)  # relation -> edges with no operator
 
 
-def structure(edges: Sequence[Edge], operators: dict[str, Callable]) -> Structured:
+def structure(edges: Sequence[Edge], operators: dict[str, Callable]) -> ProceduralPrompt:
     """The procedural prompt P_G for ``edges`` (best first)."""
     done: set[Edge] = set()
     skipped: Counter = Counter()
@@ -53,4 +53,4 @@ def structure(edges: Sequence[Edge], operators: dict[str, Callable]) -> Structur
     for i in ordered:
         if edges[i] not in done:
             sentences.extend(execute(edges[i], frozenset()))
-    return Structured(list(dict.fromkeys(s.strip() for s in sentences if s.strip())), skipped)
+    return ProceduralPrompt(list(dict.fromkeys(s.strip() for s in sentences if s.strip())), skipped)

@@ -132,7 +132,7 @@ def _read_json(path: Path):
 
 
 def cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cosine similarities of the rows of ``a`` with the rows of ``b`` (both L2-normalised)."""
+    """Cosine similarities of the rows of ``a`` with the rows of ``b`` (both L2-normalized)."""
     return a @ b.T
 
 

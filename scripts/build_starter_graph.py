@@ -1,6 +1,6 @@
 """Build plan-kg's packaged starter graph from ConceptNet-100K (../shared/data/conceptnet/cn100k.tsv).
 
-Keeps the household relations (plan_kg.knowledge.HOUSEHOLD_RELATIONS), normalises the texts, drops
+Keeps the household relations (plan_kg.knowledge.HOUSEHOLD_RELATIONS), normalizes the texts, drops
 repeats and writes sorted triples to plan_kg/data/starter-graph.tsv.gz (a gzip with no timestamp, so the
 same input gives the same bytes). Run: python scripts/build_starter_graph.py [CN100K_TSV]
 """

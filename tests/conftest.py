@@ -1,3 +1,4 @@
+import json
 import os
 import socket
 import subprocess
@@ -74,3 +75,87 @@ def free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
+
+
+# Helpers the test modules share (imported from here, never from one another).
+
+PROMPT = "Task: Watch TV\nStep 1: Walk to living room\nStep 2:"
+TEXT = [
+    "Task: Watch TV\nStep 1: Walk to living room\nStep 2: Switch on television\nStep 3: Sit on sofa\n",
+    "Task: Wash dishes\nStep 1: Walk to kitchen\nStep 2: Grab plate\nStep 3: Put plate in sink\n",
+] * 4
+
+
+def train_tokenizer(special_tokens):
+    # Byte-level BPE learnt from two plans: every string encodes, and nothing is downloaded.
+    from tokenizers import Tokenizer, decoders, pre_tokenizers, trainers
+    from tokenizers import models as token_models
+
+    tokenizer = Tokenizer(token_models.BPE())
+    tokenizer.pre_tokenizer = pre_tokenizers.ByteLevel(add_prefix_space=False)
+    tokenizer.decoder = decoders.ByteLevel()
+    trainer = trainers.BpeTrainer(
+        vocab_size=300, special_tokens=special_tokens, initial_alphabet=pre_tokenizers.ByteLevel.alphabet()
+    )
+    tokenizer.train_from_iterator(TEXT, trainer)
+    return tokenizer
+
+
+def build_tiny_gpt2(path, positions=256):
+    """A randomly initialised two-layer GPT-2 with its own tokenizer (and a chat template), saved to ``path``;
+    ``positions`` tokens of context."""
+    import torch
+    from transformers import GPT2Config, GPT2LMHeadModel, PreTrainedTokenizerFast
+
+    torch.manual_seed(0)
+    tokenizer = PreTrainedTokenizerFast(
+        tokenizer_object=train_tokenizer(["<|endoftext|>"]), eos_token="<|endoftext|>", bos_token="<|endoftext|>"
+    )
+    tokenizer.chat_template = "{% for m in messages %}{{ m['role'] }}: {{ m['content'] }}\n{% endfor %}assistant:"
+    config = GPT2Config(vocab_size=len(tokenizer), n_positions=positions, n_embd=32, n_layer=2, n_head=2)
+    config.bos_token_id = config.eos_token_id = tokenizer.eos_token_id
+    GPT2LMHeadModel(config).save_pretrained(path)
+    tokenizer.save_pretrained(path)
+    return str(path)
+
+
+def build_tiny_bart(path):
+    import torch
+    from tokenizers import processors
+    from transformers import BartConfig, BartForConditionalGeneration, PreTrainedTokenizerFast
+
+    torch.manual_seed(0)
+    raw = train_tokenizer(["<s>", "<pad>", "</s>", "<unk>", "<mask>"])
+    raw.post_processor = processors.TemplateProcessing(single="<s> $A </s>", special_tokens=[("<s>", 0), ("</s>", 2)])
+    tokenizer = PreTrainedTokenizerFast(
+        tokenizer_object=raw, bos_token="<s>", eos_token="</s>", pad_token="<pad>", unk_token="<unk>"
+    )
+    tokenizer.add_special_tokens({"mask_token": "<mask>"})
+    config = BartConfig(
+        vocab_size=len(tokenizer),
+        d_model=32,
+        encoder_layers=1,
+        decoder_layers=1,
+        encoder_attention_heads=2,
+        decoder_attention_heads=2,
+        encoder_ffn_dim=64,
+        decoder_ffn_dim=64,
+        max_position_embeddings=256,
+        bos_token_id=0,
+        pad_token_id=1,
+        eos_token_id=2,
+        decoder_start_token_id=2,
+        forced_eos_token_id=2,
+    )
+    BartForConditionalGeneration(config).save_pretrained(path)
+    tokenizer.save_pretrained(path)
+    return str(path)
+
+
+def write_layout(folder, tasks, programs=None, steps=("walk to kitchen", "open fridge")):
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "tasks.json").write_text(json.dumps(tasks), encoding="utf-8")
+    if programs is not None:
+        (folder / "programs.json").write_text(json.dumps(programs), encoding="utf-8")
+    (folder / "actions.json").write_text(json.dumps(list(steps)), encoding="utf-8")
+    return folder

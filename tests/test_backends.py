@@ -8,83 +8,12 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import PROMPT, build_tiny_bart, build_tiny_gpt2
 
 from plan_kg import plugins
-from plan_kg.backends import finish, models
+from plan_kg.backends import cut_at_stop, models
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import GenerationOptions
-
-PROMPT = "Task: Watch TV\nStep 1: Walk to living room\nStep 2:"
-TEXT = [
-    "Task: Watch TV\nStep 1: Walk to living room\nStep 2: Switch on television\nStep 3: Sit on sofa\n",
-    "Task: Wash dishes\nStep 1: Walk to kitchen\nStep 2: Grab plate\nStep 3: Put plate in sink\n",
-] * 4
-
-
-def train_tokenizer(special_tokens):
-    # Byte-level BPE learnt from two plans: every string encodes, and nothing is downloaded.
-    from tokenizers import Tokenizer, decoders, pre_tokenizers, trainers
-    from tokenizers import models as token_models
-
-    tokenizer = Tokenizer(token_models.BPE())
-    tokenizer.pre_tokenizer = pre_tokenizers.ByteLevel(add_prefix_space=False)
-    tokenizer.decoder = decoders.ByteLevel()
-    trainer = trainers.BpeTrainer(
-        vocab_size=300, special_tokens=special_tokens, initial_alphabet=pre_tokenizers.ByteLevel.alphabet()
-    )
-    tokenizer.train_from_iterator(TEXT, trainer)
-    return tokenizer
-
-
-def build_tiny_gpt2(path, positions=256):
-    """A randomly initialised two-layer GPT-2 with its own tokenizer (and a chat template), saved to ``path``;
-    ``positions`` tokens of context."""
-    import torch
-    from transformers import GPT2Config, GPT2LMHeadModel, PreTrainedTokenizerFast
-
-    torch.manual_seed(0)
-    tokenizer = PreTrainedTokenizerFast(
-        tokenizer_object=train_tokenizer(["<|endoftext|>"]), eos_token="<|endoftext|>", bos_token="<|endoftext|>"
-    )
-    tokenizer.chat_template = "{% for m in messages %}{{ m['role'] }}: {{ m['content'] }}\n{% endfor %}assistant:"
-    config = GPT2Config(vocab_size=len(tokenizer), n_positions=positions, n_embd=32, n_layer=2, n_head=2)
-    config.bos_token_id = config.eos_token_id = tokenizer.eos_token_id
-    GPT2LMHeadModel(config).save_pretrained(path)
-    tokenizer.save_pretrained(path)
-    return str(path)
-
-
-def build_tiny_bart(path):
-    import torch
-    from tokenizers import processors
-    from transformers import BartConfig, BartForConditionalGeneration, PreTrainedTokenizerFast
-
-    torch.manual_seed(0)
-    raw = train_tokenizer(["<s>", "<pad>", "</s>", "<unk>", "<mask>"])
-    raw.post_processor = processors.TemplateProcessing(single="<s> $A </s>", special_tokens=[("<s>", 0), ("</s>", 2)])
-    tokenizer = PreTrainedTokenizerFast(
-        tokenizer_object=raw, bos_token="<s>", eos_token="</s>", pad_token="<pad>", unk_token="<unk>"
-    )
-    tokenizer.add_special_tokens({"mask_token": "<mask>"})
-    config = BartConfig(
-        vocab_size=len(tokenizer),
-        d_model=32,
-        encoder_layers=1,
-        decoder_layers=1,
-        encoder_attention_heads=2,
-        decoder_attention_heads=2,
-        encoder_ffn_dim=64,
-        decoder_ffn_dim=64,
-        max_position_embeddings=256,
-        bos_token_id=0,
-        pad_token_id=1,
-        eos_token_id=2,
-        decoder_start_token_id=2,
-        forced_eos_token_id=2,
-    )
-    BartForConditionalGeneration(config).save_pretrained(path)
-    tokenizer.save_pretrained(path)
-    return str(path)
 
 
 @pytest.fixture(scope="session")
@@ -241,14 +170,15 @@ def test_unknown_model_is_an_error_users_can_act_on(tmp_path):
         plugins.backend("hf", model=str(tmp_path / "missing.gguf"))
 
 
-def test_finish_scores_only_the_tokens_kept():
+def test_cut_at_stop_scores_only_the_tokens_kept():
     # Tokens " Walk", " to", " TV", "\n", " x": the stop token and what follows are not part of the step.
     starts, logprobs = [0, 5, 8, 11, 12], [-1.0, -2.0, -3.0, -10.0, -10.0]
-    assert finish(" Walk to TV\n x", starts, logprobs, ("\n",)) == finish(" Walk to TV", starts[:3], logprobs[:3], ())
-    assert finish(" Walk to TV\n x", starts, logprobs, ("\n",)).logprob == pytest.approx(-2.0)
-    assert finish("\n", [0], [-0.5], ("\n",)).text == ""
-    assert finish("\n", [0], [-0.5], ("\n",)).logprob == -0.5  # an empty step keeps a score
-    assert finish("abc", [], [], ("\n",)).logprob is None
+    expected = cut_at_stop(" Walk to TV", starts[:3], logprobs[:3], ())
+    assert cut_at_stop(" Walk to TV\n x", starts, logprobs, ("\n",)) == expected
+    assert cut_at_stop(" Walk to TV\n x", starts, logprobs, ("\n",)).logprob == pytest.approx(-2.0)
+    assert cut_at_stop("\n", [0], [-0.5], ("\n",)).text == ""
+    assert cut_at_stop("\n", [0], [-0.5], ("\n",)).logprob == -0.5  # an empty step keeps a score
+    assert cut_at_stop("abc", [], [], ("\n",)).logprob is None
 
 
 def test_bart_infills_after_the_prompt(tiny_bart):

@@ -14,8 +14,7 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-from conftest import free_port, run_plan_kg
-from test_backends import PROMPT, build_tiny_gpt2
+from conftest import PROMPT, build_tiny_gpt2, free_port, run_plan_kg
 
 from plan_kg import plugins
 from plan_kg.backends.openai_api import OpenAICompatible, is_chat_model

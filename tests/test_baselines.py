@@ -3,8 +3,7 @@
 import json
 
 import pytest
-from test_backends import build_tiny_gpt2
-from test_datasets import write_layout
+from conftest import build_tiny_gpt2, write_layout
 
 from plan_kg import plugins
 from plan_kg.baselines import LLMaPSettings, Pool, chain_prompt

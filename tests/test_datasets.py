@@ -1,10 +1,9 @@
 """Datasets on real rows (the fixtures cut from the release, and the whole shared sets where present), a --data
 folder of the same layout, counterfactual tasks."""
 
-import json
 
 import pytest
-from conftest import DATA
+from conftest import DATA, write_layout
 
 from plan_kg import plugins
 from plan_kg.counterfactual import ROOMS, construct
@@ -93,15 +92,6 @@ def test_chain_exemplars():
 def test_wikihow_ships_one_variant_only():
     with pytest.raises(PlanKGError, match="ships no final_goal"):
         wikihow().tasks("final_goal")
-
-
-def write_layout(folder, tasks, programs=None, steps=("walk to kitchen", "open fridge")):
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "tasks.json").write_text(json.dumps(tasks), encoding="utf-8")
-    if programs is not None:
-        (folder / "programs.json").write_text(json.dumps(programs), encoding="utf-8")
-    (folder / "actions.json").write_text(json.dumps(list(steps)), encoding="utf-8")
-    return folder
 
 
 def test_data_dir_of_the_same_layout(tmp_path):

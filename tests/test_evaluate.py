@@ -4,8 +4,7 @@ import csv
 import json
 
 import pytest
-from conftest import DATA, run_plan_kg
-from test_datasets import write_layout
+from conftest import DATA, run_plan_kg, write_layout
 
 from plan_kg import plugins
 from plan_kg.datasets import Dataset

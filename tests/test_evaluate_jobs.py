@@ -11,8 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import DATA
-from test_backends import build_tiny_gpt2
+from conftest import DATA, build_tiny_gpt2
 
 FAST = ("--metric", "sbleu")
 

@@ -48,7 +48,7 @@ class Script:
 
 
 class Letters:
-    """An embedder: one L2-normalised row per text, counting its letters."""
+    """An embedder: one L2-normalized row per text, counting its letters."""
 
     name = "letters"
     model_id = "letters-v1"

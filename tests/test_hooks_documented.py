@@ -1,6 +1,7 @@
 """In the manner of datasette: every hook the plugin manager knows is documented with its exact signature and
 has a ``test_hook_<name>`` test that exercises its contract (tests/test_hooks.py)."""
 
+import ast
 import inspect
 from pathlib import Path
 
@@ -25,8 +26,16 @@ def test_hook_is_documented_with_its_signature(hook):
     assert signature in (ROOT / "docs" / "plugins.md").read_text(encoding="utf-8")
 
 
+def defined_tests() -> set[str]:
+    """The test names tests/test_hooks.py defines: functions, and names bound to one (one test, two hooks)."""
+    tree = ast.parse((ROOT / "tests" / "test_hooks.py").read_text(encoding="utf-8"))
+    names = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and isinstance(node.value, ast.Name) and node.value.id in names:
+            names.update(target.id for target in node.targets if isinstance(target, ast.Name))
+    return names
+
+
 @pytest.mark.parametrize("hook", HOOKS)
 def test_hook_has_a_contract_test(hook):
-    import test_hooks
-
-    assert callable(getattr(test_hooks, f"test_hook_{hook}", None)), f"tests/test_hooks.py lacks test_hook_{hook}"
+    assert f"test_hook_{hook}" in defined_tests(), f"tests/test_hooks.py lacks test_hook_{hook}"

@@ -51,9 +51,13 @@ def test_watch_tv_walks_to_the_living_room_and_switches_on_the_tv(planner):
     assert {"switch on tv", "switch on television"} & set(plan.steps)
 
 
-def test_same_seed_same_plan():
+def test_greedy_plan_is_the_same_whatever_the_seed():
+    # As --seed's help says: PLAN decodes greedily, so the seed (sent with each request) changes nothing.
     planner = Planner(seed=3, max_steps=4)
-    assert planner.plan("Make coffee").steps == planner.plan("Make coffee").steps
+    first = planner.plan("Make coffee").steps
+    assert planner.plan("Make coffee").steps == first
+    planner.seed = 11
+    assert first and planner.plan("Make coffee").steps == first
 
 
 def test_ablations_change_what_the_prompt_holds():

@@ -67,11 +67,11 @@ def test_bad_tasks_give_entities_or_one_clear_error(task):
 
 def test_empty_emoji_and_long_tasks_are_refused():
     with pytest.raises(PlanKGError, match="empty"):
-        parsing.normalise_task(" \n ")
+        parsing.normalize_task(" \n ")
     with pytest.raises(PlanKGError, match="has no words"):
-        parsing.normalise_task("📺📺📺")
+        parsing.normalize_task("📺📺📺")
     with pytest.raises(PlanKGError, match="10000 characters long"):
-        parsing.normalise_task("x" * 10_000)
+        parsing.normalize_task("x" * 10_000)
 
 
 # Stage 2a: adaption

@@ -73,11 +73,16 @@ def test_builtin_plugins_listed(cli):
     code, out, _ = cli("plugins", "--json")
     assert code == 0
     listed = {p["name"]: p for p in json.loads(out)["plugins"]}
-    builtin = {name.rsplit(".", 1)[1] for name in plugins.builtin_modules()}
-    assert builtin <= set(listed)
-    for name in builtin:
-        assert listed[name]["builtin"] is True
-        assert set(listed[name]["registered"]) == set(plugins.KINDS)
+    # Each built-in plugin registers the things of one kind, like any plugin, and nothing else.
+    kinds = {"backends": "backends", "translators": "translators", "operators": "relation_operators",
+             "stores": "stores", "domains": "domains", "datasets": "datasets", "metrics": "metrics",
+             "scenes": "scenes", "selectors": "step_selectors", "planners": "planners", "cli": "commands"}
+    assert {name for name, p in listed.items() if p["builtin"]} == set(kinds)
+    for name, kind in kinds.items():
+        registered = listed[name]["registered"]
+        assert registered[kind] and not any(names for other, names in registered.items() if other != kind), name
+    assert {"plan", "evaluate", "plugins"} <= set(listed["cli"]["registered"]["commands"])
+    assert {"plan", "plan-no-adaption", "llmap", "reference"} <= set(listed["planners"]["registered"]["planners"])
 
 
 def test_example_plugin_discovered_and_hidden(example_plugin_path):

@@ -42,7 +42,7 @@ def test_score_matches_a_full_forward_pass(backend):
             logits = backend.model(input_ids=torch.tensor([ids + tail])).logits[0].float()
         expected = torch.log_softmax(logits, -1)[len(ids) - 1 : -1].gather(1, torch.tensor(tail)[:, None])[:, 0]
         assert got == pytest.approx(expected.tolist(), abs=1e-3)
-    # Restricted to a vocabulary, each distribution is renormalised over fewer words: never less likely.
+    # Restricted to a vocabulary, each distribution is renormalized over fewer words: never less likely.
     restricted = backend.score(prompt, continuations, backend.vocabulary(("Switch on television", "Done")))
     pairs = [pair for row, full in zip(restricted, scored, strict=True) for pair in zip(row, full, strict=True)]
     assert all(r >= f - 1e-5 for r, f in pairs)

@@ -23,6 +23,7 @@ from plan_kg.errors import PlanKGError
 from plan_kg.kg.conceptnet import ConceptNetReader
 from plan_kg.kg.concepts import normalize
 from plan_kg.kg.edges import Edge
+from plan_kg.testing import GRAPH, GraphStoreConformance, triples
 
 ROOT = Path(__file__).resolve().parents[1]
 PASSWORD = "plan-kg-test-secret"
@@ -43,7 +44,7 @@ def bolt(tmp_path_factory):
     bolt_port, http_port = free_port(), free_port()
     log = open(root / "server.log", "w")  # noqa: SIM115 (open for the server's whole life)
     server = subprocess.Popen(
-        [sys.executable, str(ROOT / "benchmarks" / "kg_arcadedb.py"), str(root), str(bolt_port), str(http_port)]
+        [sys.executable, str(ROOT / "tests" / "arcadedb_server.py"), str(root), str(bolt_port), str(http_port)]
         + [PASSWORD, "plankg"],
         stdout=subprocess.PIPE,
         stderr=log,
@@ -65,152 +66,35 @@ def bolt(tmp_path_factory):
         log.close()
 
 
-@pytest.fixture(params=["sqlite", "neo4j"])
-def store(request, tmp_path):
-    if request.param == "sqlite":
-        graph = plugins.store("sqlite", db=tmp_path / "graph.sqlite")
-    else:
-        graph = plugins.store("neo4j", **request.getfixturevalue("bolt"))
-        graph.clear()
-    yield graph
-    graph.close()
+class TestEveryStore(GraphStoreConformance):
+    """The suite plugin authors run (plan_kg.testing), on the embedded store and the Neo4j store."""
 
+    @pytest.fixture(params=["sqlite", "neo4j"])
+    def store(self, request, tmp_path):
+        if request.param == "sqlite":
+            graph = plugins.store("sqlite", db=tmp_path / "graph.sqlite")
+        else:
+            graph = plugins.store("neo4j", **request.getfixturevalue("bolt"))
+            graph.clear()
+        yield graph
+        graph.close()
 
-# A small graph whose subgraphs are worked out by hand below.
-GRAPH = [
-    Edge("watch tv", "HasPrerequisite", "turn on tv", 2.0),
-    Edge("watch tv", "UsedFor", "relax", 1.0),
-    Edge("watch tv", "AtLocation", "living room", 1.0),
-    Edge("watch tv", "AtLocation", "bedroom", 1.0),
-    Edge("watch tv", "Causes", "boredom", 0.5),
-    Edge("turn on tv", "HasPrerequisite", "find remote", 3.0),
-    Edge("turn on tv", "AtLocation", "living room", 1.0),
-    Edge("living room", "AtLocation", "house", 1.0),
-    Edge("living room", "UsedFor", "watch tv", 1.5),
-    Edge("find remote", "AtLocation", "couch", 1.0),
-    Edge("bedroom", "AtLocation", "house", 2.0),
-]
-
-
-def _triples(edges):
-    return [(e.head, e.relation, e.tail, e.weight, e.hop, e.seed) for e in edges]
-
-
-def test_subgraph_semantics(store):
-    assert store.import_edges(GRAPH).imported == len(GRAPH)
-    # hop 1: top 3 by weight, ties by relation then tail; hop 2 from the kept tails not yet visited.
-    assert _triples(store.subgraph(["Watch_TV"], hops=2, top_k=3)) == [
-        ("watch tv", "HasPrerequisite", "turn on tv", 2.0, 1, "watch tv"),
-        ("watch tv", "AtLocation", "bedroom", 1.0, 1, "watch tv"),
-        ("watch tv", "AtLocation", "living room", 1.0, 1, "watch tv"),
-        ("turn on tv", "HasPrerequisite", "find remote", 3.0, 2, "watch tv"),
-        ("bedroom", "AtLocation", "house", 2.0, 2, "watch tv"),
-        ("living room", "UsedFor", "watch tv", 1.5, 2, "watch tv"),
-    ]
-    # The relation filter, min weight, and a third hop from the tails hop 2 reached first.
-    assert _triples(store.subgraph(["watch tv"], relations=["HasPrerequisite", "AtLocation"], hops=3, top_k=1)) == [
-        ("watch tv", "HasPrerequisite", "turn on tv", 2.0, 1, "watch tv"),
-        ("turn on tv", "HasPrerequisite", "find remote", 3.0, 2, "watch tv"),
-        ("find remote", "AtLocation", "couch", 1.0, 3, "watch tv"),
-    ]
-    assert _triples(store.subgraph(["living room"], hops=3, min_weight=1.2)) == [
-        ("living room", "UsedFor", "watch tv", 1.5, 1, "living room"),
-        ("watch tv", "HasPrerequisite", "turn on tv", 2.0, 2, "living room"),
-        ("turn on tv", "HasPrerequisite", "find remote", 3.0, 3, "living room"),
-    ]
-    # Seeds expand independently, repeats and unknown seeds give nothing more.
-    both = store.subgraph(["bedroom", "no such thing", "Bedroom", "find remote"], hops=1)
-    assert _triples(both) == [
-        ("bedroom", "AtLocation", "house", 2.0, 1, "bedroom"),
-        ("find remote", "AtLocation", "couch", 1.0, 1, "find remote"),
-    ]
-    assert store.subgraph([], hops=2) == []
-
-
-def test_bad_subgraph_arguments(store):
-    for kwargs in ({"hops": 0}, {"hops": 4}, {"top_k": 0}):
-        with pytest.raises(PlanKGError):
-            store.subgraph(["watch tv"], **kwargs)
-    with pytest.raises(PlanKGError, match="list"):
-        store.subgraph("watch tv")
-
-
-def test_import_twice_counts_duplicates_and_keeps_first_weight(store):
-    first = store.import_edges(GRAPH + [("Watch_TV", "UsedFor", "relax", 9.0)], batch_size=4)
-    assert (first.received, first.imported, first.duplicates) == (12, 11, 1)
-    again = store.import_edges(GRAPH, batch_size=5)
-    assert (again.imported, again.duplicates) == (0, 11)
-    assert store.stats() == {
-        "nodes": 9,
-        "edges": 11,
-        "relations": {"AtLocation": 6, "Causes": 1, "HasPrerequisite": 2, "UsedFor": 2},
-    }
-    assert [e.weight for e in store.subgraph(["watch tv"], relations=["UsedFor"])] == [1.0]
-
-
-def test_find_concepts_exact_then_fallbacks(store):
-    store.import_edges(GRAPH + [Edge("cup", "AtLocation", "cupboard"), Edge("live room", "AtLocation", "house")])
-    assert store.find_concepts(["Watch  TV", "the cups", "Living Room", "a big couch", "xyzzy", ""]) == {
-        "Watch  TV": "watch tv",
-        "the cups": "cup",
-        "Living Room": "living room",  # exact wins over the lemmatised form
-        "a big couch": "couch",  # the head noun
-        "xyzzy": None,
-        "": None,
-    }
-    store.clear()
-    assert store.find_concepts(["Living Room"]) == {"Living Room": None}
-
-
-def test_clear_and_stats(store):
-    store.import_edges(GRAPH)
-    store.clear()
-    assert store.stats() == {"nodes": 0, "edges": 0, "relations": {}}
-    assert store.subgraph(["watch tv"]) == []
-
-
-def test_interrupted_import_leaves_the_store_as_it_was(store):
-    store.import_edges(GRAPH)
-    before = store.stats()
-
-    def interrupt(done):
-        if done >= 4:
-            raise KeyboardInterrupt
-
-    more = [Edge(f"thing {i}", "AtLocation", "house") for i in range(10)]
-    with pytest.raises(KeyboardInterrupt):
-        store.import_edges(more, batch_size=2, progress=interrupt)
-    assert store.stats() == before
-    assert store.find_concepts(["thing 1"]) == {"thing 1": None}
-
-
-def test_hostile_texts_round_trip_and_change_nothing_else(store):
-    store.import_edges(GRAPH)
-    reader = ConceptNetReader(DATA / "bad-inputs" / "hostile-texts.tsv")
-    counts = store.import_edges(reader)
-    assert counts.imported == 8 and reader.counts.malformed == 0
-    stats = store.stats()
-    assert stats["edges"] == len(GRAPH) + 8
-    lines = (DATA / "bad-inputs" / "hostile-texts.tsv").read_text(encoding="utf-8").splitlines()
-    assert max(len(line.split("\t")[1]) for line in lines) == 10000
-    for line in lines:
-        relation, head, tail = line.split("\t")
-        # Verbatim up to the normalisation (lower case, whitespace collapsed): quotes, $, \ and all.
-        assert store.find_concepts([head, tail]) == {head: normalize(head), tail: normalize(tail)}
-        assert _triples(store.subgraph([head], relations=[relation])) == [
-            (normalize(head), relation, normalize(tail), 1.0, 1, normalize(head))
-        ]
-    # Text from the API with quotes, $, a real newline and Cypher: stored as normalised, found verbatim.
-    nasty = 'it\'s "quoted" $x \\ MATCH (n) DETACH DELETE n\nRETURN 1 }'
-    store.import_edges([Edge(nasty, "UsedFor", "'; DROP TABLE edge;--")])
-    assert store.find_concepts([nasty])[nasty] == " ".join(nasty.lower().split())
-    assert "\\" in normalize(nasty) and "$x" in normalize(nasty)
-    assert [e.tail for e in store.subgraph([nasty])] == ["'; drop table edge;--"]
-    assert _triples(store.subgraph(["watch tv"], hops=2, top_k=3))[:3] == [
-        ("watch tv", "HasPrerequisite", "turn on tv", 2.0, 1, "watch tv"),
-        ("watch tv", "AtLocation", "bedroom", 1.0, 1, "watch tv"),
-        ("watch tv", "AtLocation", "living room", 1.0, 1, "watch tv"),
-    ]
+    def test_hostile_texts_from_a_file_round_trip(self, store):
+        store.import_edges(GRAPH)
+        reader = ConceptNetReader(DATA / "bad-inputs" / "hostile-texts.tsv")
+        counts = store.import_edges(reader)
+        assert counts.imported == 8 and reader.counts.malformed == 0
+        stats = store.stats()
+        assert stats["edges"] == len(GRAPH) + 8
+        lines = (DATA / "bad-inputs" / "hostile-texts.tsv").read_text(encoding="utf-8").splitlines()
+        assert max(len(line.split("\t")[1]) for line in lines) == 10000
+        for line in lines:
+            relation, head, tail = line.split("\t")
+            # Verbatim up to the normalization (lower case, whitespace collapsed): quotes, $, \ and all.
+            assert store.find_concepts([head, tail]) == {head: normalize(head), tail: normalize(tail)}
+            assert triples(store.subgraph([head], relations=[relation])) == [
+                (normalize(head), relation, normalize(tail), 1.0, 1, normalize(head))
+            ]
 
 
 def test_both_stores_return_the_same_edges_on_real_data(bolt, tmp_path):
@@ -254,12 +138,12 @@ def test_bolt_import_left_behind_stays_hidden_and_the_next_import_removes_it(bol
             graph.import_edges(more, batch_size=2, progress=interrupt)
         assert graph.stats() == before
         assert graph.find_concepts(["thing 1"]) == {"thing 1": None}
-        assert _triples(graph.subgraph(["thing 1"])) == []
+        assert triples(graph.subgraph(["thing 1"])) == []
         monkeypatch.undo()
         counts = graph.import_edges(more, batch_size=3)
         assert (counts.imported, counts.duplicates) == (11, 0)
         assert graph.stats()["edges"] == len(GRAPH) + 11 and graph.stats()["nodes"] == before["nodes"] + 11
-        assert _triples(graph.subgraph(["thing 1"])) == [("thing 1", "AtLocation", "house", 1.0, 1, "thing 1")]
+        assert triples(graph.subgraph(["thing 1"])) == [("thing 1", "AtLocation", "house", 1.0, 1, "thing 1")]
     finally:
         graph.close()
 
@@ -411,7 +295,7 @@ def test_bolt_transient_errors_are_retried(bolt, bolt_log, monkeypatch):
     monkeypatch.setattr(neo4j.ManagedTransaction, "run", flaky)
     try:
         assert graph.import_edges(GRAPH, batch_size=4).imported == len(GRAPH)
-        assert _triples(graph.subgraph(["watch tv"], top_k=1)) == [
+        assert triples(graph.subgraph(["watch tv"], top_k=1)) == [
             ("watch tv", "HasPrerequisite", "turn on tv", 2.0, 1, "watch tv")
         ]
         monkeypatch.undo()

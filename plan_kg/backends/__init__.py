@@ -29,7 +29,7 @@ def stop_index(text: str, stops: Sequence[str]) -> int:
     return min(found) if found else -1
 
 
-def finish(text: str, starts: Sequence[int], logprobs: Sequence[float], stops: Sequence[str]) -> Candidate:
+def cut_at_stop(text: str, starts: Sequence[int], logprobs: Sequence[float], stops: Sequence[str]) -> Candidate:
     """Cut ``text`` before its first stop string, scored by the mean log-probability of the tokens kept.
 
     ``starts[i]`` is where token i begins in ``text``. A token that begins at or after the cut (the stop

@@ -9,7 +9,7 @@ keeps the continuation exact even when BART would have paraphrased the prompt.
 import logging
 from collections.abc import Sequence
 
-from plan_kg.backends import finish
+from plan_kg.backends import cut_at_stop
 from plan_kg.backends.huggingface import load_pretrained
 from plan_kg.generation import Candidate, GenerationOptions
 from plan_kg.loading import set_threads
@@ -89,5 +89,5 @@ class Seq2SeqLM:
                     break
                 tokens.append(token)
                 text = tokenizer.decode(tokens, skip_special_tokens=True)
-            candidates.append(finish(text, starts, scores, options.stop))
+            candidates.append(cut_at_stop(text, starts, scores, options.stop))
         return candidates

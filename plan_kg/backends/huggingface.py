@@ -8,7 +8,7 @@ first stop string, and draws the n samples of a step as one batch. The decoding 
 ``score`` gives the log-probability of each of several continuations after a prompt: the continuations run
 as one batch on the prompt's cache, and the output layer is applied only where a token is predicted. Gemma's
 output layer has 262k rows (more multiply-adds than the rest of the model), so given a ``vocabulary`` it
-computes only those rows and renormalises over them: the model's distribution restricted to the words of a
+computes only those rows and renormalizes over them: the model's distribution restricted to the words of a
 domain's steps.
 """
 
@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from plan_kg.backends import finish, stop_index
+from plan_kg.backends import cut_at_stop, stop_index
 from plan_kg.backends.models import resolve
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import Candidate, GenerationOptions
@@ -294,7 +294,7 @@ class CausalLM:
             with torch.inference_mode():
                 out = self._body(input_ids=next_tokens[:, None], use_cache=True, **{self._cache_arg: cache})
                 cache, logits = returned_cache(out), self._logits(out.last_hidden_state[:, -1])
-        return [finish(texts[i], starts[i], token_logprobs[i], options.stop) for i in range(n)]
+        return [cut_at_stop(texts[i], starts[i], token_logprobs[i], options.stop) for i in range(n)]
 
 
 def length_groups(lengths: list[int], overhead: int = 8) -> list[list[int]]:

@@ -15,7 +15,7 @@ import urllib.parse
 import urllib.request
 from collections.abc import Sequence
 
-from plan_kg.backends import finish
+from plan_kg.backends import cut_at_stop
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import Candidate, GenerationOptions
 
@@ -123,7 +123,7 @@ class OpenAICompatible:
         for token, _ in tokens:
             starts.append(at)
             at += len(token)
-        return finish(text, starts, [logprob for _, logprob in tokens], stops)
+        return cut_at_stop(text, starts, [logprob for _, logprob in tokens], stops)
 
     def _request(self, body: dict) -> dict:
         try:

@@ -67,7 +67,7 @@ def plan(
     """Write a step-by-step plan for TASK."""
     from plan_kg import Planner, parsing
 
-    task = parsing.normalise_task(task)  # a bad task fails before any model loads
+    task = parsing.normalize_task(task)  # a bad task fails before any model loads
     settings: dict[str, Any] = {
         "hops": hops,
         "top_k": top_k,

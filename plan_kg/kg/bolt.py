@@ -3,7 +3,7 @@
 Schema: ``(:Concept {key, text, gen})-[:EDGE {relation, weight, gen}]->(:Concept)``. The ConceptNet relation is a
 property, not the relationship type, because Cypher cannot take a type as a parameter: with a property every
 query stays fully parameterised and one relationship index serves the relation filter. ``key`` is the
-SHA-256 of the normalised text and carries the uniqueness constraint; the text itself stays unindexed, since
+SHA-256 of the normalized text and carries the uniqueness constraint; the text itself stays unindexed, since
 Neo4j refuses index keys over about 8 kB and ConceptNet has longer texts.
 
 Imports commit a batch at a time and stay all or nothing through generations: ``(:PlanKgState {name:

@@ -74,7 +74,7 @@ class ReadCounts:
 class ConceptNetReader:
     """Iterate over a ConceptNet file as ``(head, relation, tail, weight)`` tuples, counting what it skips.
 
-    Texts come out as the file spells them (``living_room``); stores normalise them. Tuples, not Edge objects:
+    Texts come out as the file spells them (``living_room``); stores normalize them. Tuples, not Edge objects:
     a dataclass per row would cost about a third of an import's time.
     """
 

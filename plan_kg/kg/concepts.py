@@ -1,4 +1,4 @@
-"""Concept text: the one normalisation every store applies on import and on lookup, and lookup fallbacks."""
+"""Concept text: the one normalization every store applies on import and on lookup, and lookup fallbacks."""
 
 # Words that never name a concept on their own; dropped from the front of a phrase before a lookup.
 _DETERMINERS = frozenset(

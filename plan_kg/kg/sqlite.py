@@ -206,7 +206,7 @@ class SqliteStore:
 
 class _ConceptIds:
     """Concept text -> id during one import: ``known`` by the spelling given (the hot path, one dict lookup),
-    ``of`` for a spelling not met yet (normalise, then this import's texts, then the store, else a new id)."""
+    ``of`` for a spelling not met yet (normalize, then this import's texts, then the store, else a new id)."""
 
     def __init__(self, db: sqlite3.Connection, fresh: bool):
         self._db = db

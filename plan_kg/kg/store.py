@@ -2,7 +2,7 @@
 
 Subgraph semantics, the same in every store (the conformance suite checks it):
 
-- Seeds and concept texts are normalised (``plan_kg.kg.concepts.normalize``); a seed that is not stored, or
+- Seeds and concept texts are normalized (``plan_kg.kg.concepts.normalize``); a seed that is not stored, or
   repeats an earlier seed, gives nothing.
 - Each seed is expanded on its own, breadth-first over OUTGOING edges (the current node is the head).
   Hop 1's frontier is the seed. At each hop, among the edges whose head is in the frontier, whose relation is
@@ -11,7 +11,7 @@ Subgraph semantics, the same in every store (the conformance suite checks it):
 - The next frontier is the kept edges' tails that this seed's expansion has not visited yet (the seed counts
   as visited). Edges into visited nodes can still be kept; they just lead nowhere new.
 - The result lists, seed by seed in the given order, hop 1's kept edges in rank order, then hop 2's, ...;
-  each Edge carries ``hop`` (1..hops) and ``seed`` (the normalised seed). The same edge can appear under
+  each Edge carries ``hop`` (1..hops) and ``seed`` (the normalized seed). The same edge can appear under
   two seeds.
 """
 
@@ -71,7 +71,7 @@ class GraphStore(Protocol):
 
 
 def check_subgraph_args(seeds, hops: int, top_k: int) -> list[str]:
-    """Validate the shared arguments; the normalised seeds, without repeats, in order."""
+    """Validate the shared arguments; the normalized seeds, without repeats, in order."""
     if isinstance(seeds, str):
         raise PlanKGError("seeds must be a list of concept texts, not one string")
     if not 1 <= hops <= MAX_HOPS:
@@ -82,7 +82,7 @@ def check_subgraph_args(seeds, hops: int, top_k: int) -> list[str]:
 
 
 def normalized_rows(edges: Iterable) -> Iterator[tuple[str, str, str, float]]:
-    """``(head, relation, tail, weight)`` with normalised texts, from Edges or tuples (a generator, not a
+    """``(head, relation, tail, weight)`` with normalized texts, from Edges or tuples (a generator, not a
     function per edge: this runs once per imported edge)."""
     for edge in edges:
         head, relation, tail, weight = (

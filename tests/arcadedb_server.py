@@ -1,6 +1,6 @@
 """Run ArcadeDB (PyPI ``arcadedb-embedded``) as a local Neo4j-compatible Bolt server, for tests and benchmarks.
 
-    python benchmarks/kg_arcadedb.py ROOT_DIR BOLT_PORT HTTP_PORT PASSWORD DATABASE
+    python tests/arcadedb_server.py ROOT_DIR BOLT_PORT HTTP_PORT PASSWORD DATABASE
 
 Binds 127.0.0.1 only, creates DATABASE, prints "ready" on stdout, then serves until killed (it may ignore
 SIGTERM: stop it with SIGKILL) or until its parent process goes away. Run it in its own process: the JVM can
