@@ -28,7 +28,7 @@ def packaged_minilm_path() -> str:
 
 
 class SentenceTransformerTranslator:
-    """A sentence-transformers model: texts to L2-normalised vectors.
+    """A sentence-transformers model: texts to L2-normalized vectors.
 
     A model folder whose pipeline is the usual one (modules.json: Transformer, then mean or CLS Pooling, then
     Normalize or nothing, as all-MiniLM-L6-v2's is) runs on transformers directly, giving the vectors

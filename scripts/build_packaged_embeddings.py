@@ -11,12 +11,12 @@ import os
 import numpy as np
 import torch
 
-from plan_kg.domains import load_domain
-from plan_kg.translate import PACKAGED_EMBEDDINGS, embed_steps, embeddings_name, load_translator
+from plan_kg import plugins
+from plan_kg.translate import PACKAGED_EMBEDDINGS, embed_steps, embeddings_name
 
 torch.set_num_threads(os.cpu_count() or 1)  # every core: this runs once, on purpose
-steps = list(dict.fromkeys(load_domain("robothow").steps))  # as AdmissibleSteps keeps them
-translator = load_translator()
+steps = list(dict.fromkeys(plugins.domain("robothow").steps))  # as AdmissibleSteps keeps them
+translator = plugins.translator()
 vectors = embed_steps(steps, translator)
 PACKAGED_EMBEDDINGS.mkdir(exist_ok=True)
 for old in PACKAGED_EMBEDDINGS.glob("*.npy"):

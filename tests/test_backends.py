@@ -92,7 +92,7 @@ def test_a_tokenizer_config_with_more_settings_gets_transformers_tokenizer(tiny_
     assert PlainTokenizer.read(folder) is not None
     (folder / "tokenizer_config.json").write_text(json.dumps({**settings, "add_bos_token": True}), encoding="utf-8")
     assert PlainTokenizer.read(folder) is None
-    backend = plugins.get("backends", "hf")(model=str(folder))
+    backend = plugins.backend("hf", model=str(folder))
     assert not isinstance(backend.tokenizer, PlainTokenizer)
 
 

@@ -296,7 +296,7 @@ def test_the_packaged_domain_ships_its_embeddings(translator, tmp_path, monkeypa
     from plan_kg.translate import PACKAGED_EMBEDDINGS, embed_steps, embeddings_name
 
     monkeypatch.setenv("PLAN_KG_CACHE", str(tmp_path))  # nothing cached: the vectors must come from the package
-    steps = load_domain("robothow").steps
+    steps = plugins.domain("robothow").steps
     name = embeddings_name(list(dict.fromkeys(steps)), translator.model_id)
     assert [path.name for path in PACKAGED_EMBEDDINGS.glob("*.npy")] == [name], \
         "rebuild them: python scripts/build_packaged_embeddings.py"
