@@ -16,9 +16,11 @@ from pathlib import Path
 from plan_kg import Planner
 from plan_kg.baselines import LLMaPSettings, Pool, llmap
 from plan_kg.datasets import Dataset, format_program
+from plan_kg.planner import STAGE_NAMES
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "robothow"
-STAGES = ["parsing", "retrieval", "adaption", "knowledge_translation", "exemplar_retrieval", "selection"]
+# Every stage but the simulator's (these plans run without --execute).
+STAGES = [name for name in STAGE_NAMES if name != "execution"]
 
 
 def main() -> None:

@@ -1,10 +1,10 @@
-"""The PLAN planner: one task through the five stages, with a trace a reader can follow.
+"""The PLAN planner: one task through the stages of ``STAGES``, with a trace a reader can follow.
 
-1. entities (``parsing``) mapped to concepts and expanded into a subgraph by the store;
-2. edge-wise adaption (``knowledge``) and symbolic structuring (``symbolic``) into P_G, translated into
-   admissible steps P^_G (``translate``);
-3-5. the step loop (``steps``): prompt aggregation, the choice of each step by a step selector
-   (``selection``), the stop rule.
+``STAGES`` names them in order, for the plan's timings, ``plan --explain`` and docs/architecture.md (a section
+each, a test checks): the entities (``parsing``) mapped to concepts and expanded into a subgraph by the store;
+edge-wise adaption (``knowledge``); symbolic structuring (``symbolic``) into P_G, translated into admissible
+steps P^_G (``translate``); the exemplars (``retrieval``); with ``execute``, the simulator; the step loop
+(``steps``): prompt aggregation, the choice of each step by a step selector (``selection``), the stop rule.
 
 The default configuration retrieves the ``retrieve`` most similar programs of the domain's pool as the
 exemplars (``retrieval``) and lets the model choose each step among a shortlist of admissible steps
@@ -40,6 +40,18 @@ from plan_kg.selection import display, programs_prompt
 from plan_kg.steps import write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import AdmissibleSteps
+
+# The stages of a plan, in order: (name in the timings and the docs, the modules that do it).
+STAGES: tuple[tuple[str, str], ...] = (
+    ("parsing", "parsing"),
+    ("retrieval", "kg"),
+    ("adaption", "knowledge"),
+    ("knowledge_translation", "symbolic, translate"),
+    ("exemplar_retrieval", "retrieval"),
+    ("execution", "execution"),
+    ("selection", "steps, selection"),
+)
+STAGE_NAMES = tuple(name for name, _ in STAGES)
 
 
 @dataclass
@@ -237,6 +249,7 @@ class Planner:
         clock = time.perf_counter()
 
         def lap(name: str) -> None:
+            assert name in STAGE_NAMES, name  # a new stage goes into STAGES and docs/architecture.md
             nonlocal clock
             now = time.perf_counter()
             timings[name] = timings.get(name, 0.0) + now - clock

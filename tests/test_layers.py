@@ -76,3 +76,17 @@ def test_no_built_in_plugin_module_shadows_a_getter():
     tree = ast.parse((PACKAGE / "plugins" / "__init__.py").read_text(encoding="utf-8"))
     getters = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
     assert getters & set(plugins.BUILTINS) == set()
+
+
+def test_one_stages_list_for_the_timings_and_the_docs():
+    from plan_kg.planner import STAGE_NAMES
+
+    text = (PACKAGE.parent / "docs" / "architecture.md").read_text(encoding="utf-8")
+    headings = [line.split("`")[1] for line in text.splitlines() if line.startswith("### `")]
+    assert headings == list(STAGE_NAMES)
+    # Every timing the planner records is a stage's (lap() refuses others); the step loop adds "selection".
+    source = (PACKAGE / "planner.py").read_text(encoding="utf-8")
+    laps = [node.args[0].value for node in ast.walk(ast.parse(source)) if isinstance(node, ast.Call)
+            and getattr(node.func, "id", None) == "lap"]
+    assert laps and set(laps) <= set(STAGE_NAMES)
+    assert [name for name in STAGE_NAMES if name in laps] == laps
