@@ -162,7 +162,8 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
     """Run every planner on every task not yet finished in ``options.out``; return the summary."""
     dataset = plugins.dataset(options.dataset, options.data_dir)
     names = planner_names(options)
-    plugins.backend_options(options.backend, options.backend_options)  # a misspelt option fails before any work
+    if options.backend_options:  # a misspelt option fails before any work
+        plugins.backend_options(options.backend, options.backend_options)
     metrics = {name: plugins.metric(name) for name in options.metrics}
     examples = select_tasks(dataset, options.setting, options.seed, options.constructed)[: options.limit]
     out = Path(options.out)
