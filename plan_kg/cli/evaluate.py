@@ -18,7 +18,7 @@ def evaluate(
     dataset: str = typer.Option(..., help="robothow, wikihow, or a dataset plugin's name."),
     out: Annotated[Path, typer.Option(help="Folder for plans.jsonl, metrics.csv, summary.md; a rerun resumes.")] = ...,  # type: ignore[assignment]  # noqa: E501
     data: Annotated[Path | None, typer.Option(
-        "--data", help="The dataset folder, PLAN release layout (default: [datasets] NAME in config.toml).")] = None,
+        "--data", help="The dataset folder, PLAN release layout (default: \\[datasets] NAME in config.toml).")] = None,
     setting: str = typer.Option("original", help="original, initial_configuration, intermediate_step, final_goal."),
     planner: Annotated[list[str] | None, typer.Option("--planner", help=PLANNERS_HELP)] = None,
     ablation: Annotated[

@@ -8,7 +8,7 @@ from plan_kg.cli.output import console, err_console, print_json, print_table
 from plan_kg.errors import PlanKGError
 
 OPTION_HELP = ("A backend option, repeatable: -o threads 2 (hf, bart), -o base_url http://127.0.0.1:8000/v1 "
-               "(openai); the same keys as [backends.NAME] in config.toml. An unknown key lists the valid ones.")
+               "(openai); the same keys as \\[backends.NAME] in config.toml. An unknown key lists the valid ones.")
 SEED_HELP = ("Seed of sampling (passed to the backend with each request); PLAN decodes greedily, so its plan "
              "is the same whatever the seed.")
 
