@@ -146,25 +146,32 @@ def test_hook_register_datasets(register):
     assert dataset.admissible_steps() and dataset.programs()
 
 
-def test_hook_register_metrics_and_register_planners(register, tmp_path):
+def test_hook_register_metrics(register, tmp_path):
     class Plugin:
         @hookimpl
         def register_metrics(self, register):
             register("length-ratio", lambda preds, refs: [len(p) / len(r) for p, r in zip(preds, refs, strict=True)])
 
+    register(Plugin())
+    options = evaluation.Options(dataset="robothow", data_dir=DATA / "robothow", out=tmp_path, planners=["reference"],
+                                 metrics=["length-ratio"], limit=3)
+    result = evaluation.evaluate(options)
+    assert result["summary"]["reference"]["length-ratio"] == 1.0  # the reference against itself
+    assert "length-ratio" in (tmp_path / "metrics.csv").read_text(encoding="utf-8").splitlines()[0]
+
+
+def test_hook_register_planners(register, tmp_path):
+    class Plugin:
         @hookimpl
         def register_planners(self, register):
             register("half", lambda context: lambda example: {"steps": example.steps[: len(example.steps) // 2]})
 
     register(Plugin())
     options = evaluation.Options(dataset="robothow", data_dir=DATA / "robothow", out=tmp_path, planners=["half"],
-                                 metrics=["length-ratio"], limit=3)
+                                 metrics=["lcs"], limit=3)
     result = evaluation.evaluate(options)
     assert result["summary"]["half"]["tasks"] == 3
-    assert 0.3 < result["summary"]["half"]["length-ratio"] <= 0.5
-
-
-test_hook_register_planners = test_hook_register_metrics = test_hook_register_metrics_and_register_planners
+    assert 0.3 < result["summary"]["half"]["lcs"] <= 0.5  # half the reference, in order, over the longer plan
 
 
 def test_hook_register_scenes(register):
