@@ -69,7 +69,10 @@ def rouge1_f1(predictions: list[list[str]], references: list[list[str]]) -> list
 def _bert_scorer(model: str, layers: int):
     from bert_score import BERTScorer
 
-    return BERTScorer(model_type=model, num_layers=layers, use_fast_tokenizer=True)
+    from plan_kg.loading import quiet_loading
+
+    with quiet_loading():  # no "Loading weights" bar in the middle of an evaluation's progress
+        return BERTScorer(model_type=model, num_layers=layers, use_fast_tokenizer=True)
 
 
 def bertscore_f1(predictions: list[list[str]], references: list[list[str]]) -> list[float]:
