@@ -1,10 +1,14 @@
-"""Loading Hugging Face models quietly, on a set number of threads: shared by the hf and bart backends and
-the sentence-transformers translator.
+"""Loading Hugging Face models and tokenizers quietly, on a set number of threads: shared by the hf and bart
+backends and the sentence-transformers translator.
 
 Nothing here imports torch or transformers at import time.
 """
 
 import contextlib
+from pathlib import Path
+
+from plan_kg.backends.models import resolve
+from plan_kg.errors import PlanKGError
 
 
 def set_threads(threads: int | None) -> None:
@@ -27,3 +31,69 @@ def quiet_loading():
     finally:
         if shown:
             hf_logging.enable_progress_bar()
+
+
+def load_pretrained(auto_class, model: str, device: str, plain_tokenizer: bool = False):
+    """The tokenizer and the float32 model of ``model`` (an alias, a .gguf file, a path or a cached name).
+    ``plain_tokenizer``: a PlainTokenizer where the model folder allows one (see there)."""
+    import torch
+    from transformers import AutoTokenizer
+
+    path = resolve(model)
+    try:
+        with quiet_loading():
+            tokenizer = (PlainTokenizer.read(Path(path)) if plain_tokenizer else None) or \
+                AutoTokenizer.from_pretrained(path)
+            loaded = auto_class.from_pretrained(path, dtype=torch.float32).to(device).eval()
+    except (OSError, ValueError) as error:
+        raise PlanKGError(
+            f"cannot load model {model!r}: not a model directory, a packaged alias or a model in the local "
+            f"Hugging Face cache ({type(error).__name__}: {error})"
+        ) from None
+    return tokenizer, loaded
+
+
+class PlainTokenizer:
+    """A model folder's tokenizer.json run by the tokenizers library alone, for the calls the causal backend
+    makes: the same ids and texts as transformers' tokenizer of that folder (a test compares them), read in a
+    fraction of the time, since transformers re-reads and rebuilds Gemma's 262k-token vocabulary in Python
+    on every load. Only for a folder whose tokenizer_config.json says nothing beyond the special tokens
+    (``read`` gives None otherwise, and transformers' tokenizer is used)."""
+
+    SETTINGS = {"backend", "tokenizer_class", "bos_token", "eos_token", "pad_token", "unk_token", "mask_token",
+                "model_max_length", "is_local", "local_files_only", "added_tokens_decoder"}
+
+    def __init__(self, tokenizer, settings: dict):
+        self._tokenizer = tokenizer
+
+        def token_id(key: str):
+            token = settings.get(key)
+            token = token.get("content") if isinstance(token, dict) else token
+            return None if token is None else tokenizer.token_to_id(token)
+
+        self.bos_token_id, self.eos_token_id, self.pad_token_id = map(token_id, ("bos_token", "eos_token", "pad_token"))
+
+    @classmethod
+    def read(cls, folder: Path) -> "PlainTokenizer | None":
+        import json
+
+        from tokenizers import Tokenizer
+
+        try:
+            settings = json.loads((folder / "tokenizer_config.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        if not isinstance(settings, dict) or not set(settings) <= cls.SETTINGS:
+            return None
+        if not (folder / "tokenizer.json").is_file():
+            return None
+        return cls(Tokenizer.from_file(str(folder / "tokenizer.json")), settings)
+
+    def __call__(self, text, add_special_tokens: bool = True) -> dict:
+        if isinstance(text, str):
+            return {"input_ids": self._tokenizer.encode(text, add_special_tokens=add_special_tokens).ids}
+        encodings = self._tokenizer.encode_batch(list(text), add_special_tokens=add_special_tokens)
+        return {"input_ids": [encoding.ids for encoding in encodings]}
+
+    def decode(self, ids, skip_special_tokens: bool = False) -> str:
+        return self._tokenizer.decode(list(ids), skip_special_tokens=skip_special_tokens)

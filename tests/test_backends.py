@@ -64,7 +64,7 @@ TOKENIZER_TEXTS = [PROMPT, "Task: Watch TV\nStep 1: walk to living_room\nStep 2:
 def test_plain_tokenizer_gives_the_ids_and_texts_of_transformers_tokenizer(model, tiny_gpt2):
     from transformers import AutoTokenizer
 
-    from plan_kg.backends.huggingface import PlainTokenizer
+    from plan_kg.loading import PlainTokenizer
 
     if model != "tiny-gpt2" and not models.is_installed(model):
         pytest.skip(f"{model} is not installed")
@@ -84,7 +84,7 @@ def test_plain_tokenizer_gives_the_ids_and_texts_of_transformers_tokenizer(model
 
 
 def test_a_tokenizer_config_with_more_settings_gets_transformers_tokenizer(tiny_gpt2, tmp_path):
-    from plan_kg.backends.huggingface import PlainTokenizer
+    from plan_kg.loading import PlainTokenizer
 
     folder = tmp_path / "model"
     shutil.copytree(tiny_gpt2, folder)

@@ -63,9 +63,11 @@ def test_no_module_reads_the_registry_outside_the_plugin_layer():
     assert readers == []
 
 
-def test_translate_shares_loading_helpers_through_a_neutral_module():
-    assert not any(i.startswith("plan_kg.backends.huggingface") for i in imports(modules()["plan_kg.translate"]))
-    assert "plan_kg.loading.set_threads" in imports(modules()["plan_kg.backends.bart"])
+def test_translate_and_bart_share_loading_helpers_through_a_neutral_module():
+    for name in ("plan_kg.translate", "plan_kg.backends.bart"):
+        assert not any(i.startswith("plan_kg.backends.huggingface") for i in imports(modules()[name])), name
+    assert {"plan_kg.loading.set_threads", "plan_kg.loading.load_pretrained"} <= \
+        set(imports(modules()["plan_kg.backends.bart"]))
     assert "plan_kg.kg.conceptnet.HOUSEHOLD_RELATIONS" not in imports(modules()["plan_kg.planner"])
 
 

@@ -10,9 +10,8 @@ import logging
 from collections.abc import Sequence
 
 from plan_kg.backends import cut_at_stop
-from plan_kg.backends.huggingface import load_pretrained
 from plan_kg.generation import Candidate, GenerationOptions
-from plan_kg.loading import set_threads
+from plan_kg.loading import load_pretrained, set_threads
 
 log = logging.getLogger("plan_kg")
 
