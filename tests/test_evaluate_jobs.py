@@ -70,18 +70,21 @@ def alive(pid: int) -> bool:
     return state != "Z"
 
 
+def terminal_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads the process tree from /proc")
 def test_ctrl_c_stops_every_worker_and_a_rerun_resumes(tiny_model, small_plans, tmp_path):
     out = tmp_path / "out"
-    # Four planners on the 8 tasks: 32 plans, so that the run is still going when Ctrl-C comes however fast the
-    # machine plans (with 8 alone, a quick machine finished them all between the first record and the signal).
-    planners = ("--planner", "plan", "--ablation", "no-knowledge", "--ablation", "generate", "--ablation",
-                "no-repeat-penalty")
     command = [sys.executable, "-m", "plan_kg", "evaluate", "--dataset", "robothow", "--data", DATA / "robothow",
-               *planners, "--model", tiny_model, "--jobs", "2", "--out", out, *FAST]
+               "--planner", "plan", "--model", tiny_model, "--jobs", "2", "--out", out, *FAST]
     # Its own process group, as a terminal's job: Ctrl-C sends SIGINT to the whole group, workers included.
+    # And SIGINT as a terminal's job has it, whatever this process has: a test run started in the background
+    # by a shell without job control ignores SIGINT, and its children would inherit that.
     run = subprocess.Popen(list(map(str, command)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                           start_new_session=True)
+                           start_new_session=True, preexec_fn=terminal_sigint)
     try:
         deadline = time.monotonic() + 240
         while not (out / "plans.jsonl").exists() or not (out / "plans.jsonl").read_text(encoding="utf-8"):
@@ -100,7 +103,7 @@ def test_ctrl_c_stops_every_worker_and_a_rerun_resumes(tiny_model, small_plans, 
         time.sleep(0.1)
     assert not any(alive(pid) for pid in workers)
     finished = plans_of(out)
-    assert 1 <= len(finished) < 32  # the tests' RobotHow has 8 tasks
+    assert 1 <= len(finished) < 8  # the tests' RobotHow has 8 tasks
     # A rerun plans only what is missing: a mark on a finished plan survives it.
     first = next(iter(finished))
     lines = [json.dumps({**record, "steps": ["a mark"]} if key == first else record)
@@ -109,8 +112,8 @@ def test_ctrl_c_stops_every_worker_and_a_rerun_resumes(tiny_model, small_plans, 
     rerun = subprocess.run(list(map(str, command)) + ["--json"], capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
     resumed = plans_of(out)
-    assert len(resumed) == 32 and resumed[first]["steps"] == ["a mark"]
-    assert {entry["tasks"] for entry in json.loads(rerun.stdout)["summary"].values()} == {8}
+    assert len(resumed) == 8 and resumed[first]["steps"] == ["a mark"]
+    assert json.loads(rerun.stdout)["summary"]["plan"]["tasks"] == 8
 
 
 def test_a_planner_that_cannot_be_built_in_the_workers_is_one_error_line(cli, tmp_path):
