@@ -16,7 +16,7 @@ import numpy as np
 from plan_kg import config
 from plan_kg.protocols import Translator
 
-# Embeddings shipped with the package, named as in the cache (see AdmissibleSteps.cache_name).
+# Embeddings shipped with the package, named as in the cache (see embeddings_name).
 PACKAGED_EMBEDDINGS = Path(__file__).parent / "data" / "embeddings"
 
 
@@ -168,7 +168,7 @@ class AdmissibleSteps:
         # vectors. They come first, before any cache an older version wrote.
         for path in (PACKAGED_EMBEDDINGS / name, config.cache_dir("embeddings") / name):
             if path.is_file():
-                vectors = np.load(path).astype(np.float32)
+                vectors = np.load(path).astype(np.float32, copy=False)  # the cache is float32 already
                 if vectors.shape[0] == len(self.steps):
                     return vectors
         vectors = embed_steps(self.steps, self.translator)
