@@ -244,3 +244,31 @@ def test_plan_command_shows_the_simulator(cli):
     code, out, _ = cli("plan", "Watch TV", "--max-steps", "3", "--execute")
     assert code == 0 and "each step run in TrimmedTestScene1" in out and "simulator" in out
     assert any(f"[{action}]" in out for action in ("WALK", "RUN", "FIND", "TURNTO", "SWITCHON"))
+
+
+def test_plan_execute_scene_plans_in_the_bare_scene_and_plan_execute_in_the_tasks_environment(cli, tmp_path,
+                                                                                               plan_kg_home):
+    """The task's environment holds the objects its reference names (here printing_paper, which the bare scene
+    lacks), so the simulator lets plan-execute use them; plan-execute-scene, as ``plan --execute``, cannot."""
+    from conftest import write_layout
+
+    reference = ["Walk to home office", "Walk to desk", "Find printing paper", "Grab printing paper"]
+    data = write_layout(
+        tmp_path / "data",
+        ["Task: Print out document\n" + "\n".join(f"Step {i}: {s}" for i, s in enumerate(reference, 1))],
+        ["Task: Add paper to printer\nStep 1: Walk to home office\nStep 2: Find printing paper\n"
+         "Step 3: Grab printing paper"],
+        steps=["walk to home_office", "walk to desk", "find desk", "find printing_paper", "grab printing_paper",
+               "Done"],
+    )
+    plan_kg_home.mkdir(parents=True, exist_ok=True)
+    (plan_kg_home / "config.toml").write_text("[plan]\nmax_steps = 3\nhops = 1\n", encoding="utf-8")
+    out = tmp_path / "out"
+    code, _, err = cli("evaluate", "--dataset", "robothow", "--data", data, "--planner", "plan-execute",
+                       "--planner", "plan-execute-scene", "--metric", "executable", "--out", out)
+    assert code == 0, err
+    plans = {r["planner"]: r for r in map(json.loads, (out / "plans.jsonl").read_text(encoding="utf-8").splitlines())}
+    in_task, in_scene = plans["plan-execute"]["steps"], plans["plan-execute-scene"]["steps"]
+    assert "find printing_paper" in in_task and execute(in_task, prepare(reference)).executable
+    assert in_scene and not any("printing_paper" in step for step in in_scene)
+    assert execute(in_scene, prepare()).executable

@@ -14,8 +14,9 @@ from plan_kg.hookspecs import hookimpl
 CHAIN_EXEMPLARS = 1  # the most similar shipped exemplar; [baselines] chain_exemplars in config.toml
 
 
-def plan(context, changes: dict | None = None):
-    """PLAN with ``changes`` to its settings (an ablation, the simulator in the loop)."""
+def plan(context, changes: dict | None = None, scene_only: bool = False):
+    """PLAN with ``changes`` to its settings (an ablation, the simulator in the loop). With the simulator, each
+    step runs in the task's environment, or with ``scene_only`` in the bare scene, as ``plan --execute`` does."""
     from plan_kg.evaluation import plan_result
     from plan_kg.execution.metrics import task_environment
 
@@ -26,7 +27,8 @@ def plan(context, changes: dict | None = None):
         # The pool without the task under test, most similar last, as the planner retrieves.
         programs = context.pool().nearest(example, planner.settings.retrieve)[::-1]
         # With the simulator, each step runs in the task's environment, the one the metrics judge in.
-        environment = task_environment(tuple(example.steps)) if planner.settings.execute else None
+        task_scene = planner.settings.execute and not scene_only
+        environment = task_environment(tuple(example.steps)) if task_scene else None
         return plan_result(planner.plan(example.task, programs=programs, environment=environment))
 
     return run_plan
@@ -102,6 +104,7 @@ def register_planners(register):
 
     register("plan", plan)
     register("plan-execute", partial(plan, changes={"execute": True}))  # docs/execution.md
+    register("plan-execute-scene", partial(plan, changes={"execute": True}, scene_only=True))
     register("plan-paper", plan_paper)
     for name, changes in ABLATIONS.items():
         register(f"plan-{name}", partial(plan, changes=changes))
