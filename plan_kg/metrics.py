@@ -39,7 +39,7 @@ def plan_text(steps: list[str]) -> str:
     return ". ".join(step.strip() for step in steps).lower().replace("_", " ")
 
 
-def _words(steps: list[str]) -> list[str]:
+def words(steps: list[str]) -> list[str]:
     return _WORD.findall(plan_text(steps))
 
 
@@ -114,8 +114,8 @@ def wmd(predictions: list[list[str]], references: list[list[str]]) -> list[float
     vectors = glove()
     scores = []
     for prediction, reference in zip(predictions, references, strict=True):
-        a = [word for word in _words(prediction) if word in vectors.key_to_index]
-        b = [word for word in _words(reference) if word in vectors.key_to_index]
+        a = [word for word in words(prediction) if word in vectors.key_to_index]
+        b = [word for word in words(reference) if word in vectors.key_to_index]
         scores.append(float(vectors.wmdistance(a, b)) if a and b else math.nan)
     return scores
 
@@ -124,7 +124,7 @@ def wmd_paper_compat(predictions: list[list[str]], references: list[list[str]]) 
     vectors = glove()
 
     def mean_vector(steps):
-        known = [word for word in _words(steps) if word in vectors.key_to_index]
+        known = [word for word in words(steps) if word in vectors.key_to_index]
         return np.mean([vectors[word] for word in known], axis=0) if known else None
 
     scores = []

@@ -21,6 +21,7 @@ from functools import lru_cache
 from typing import Any
 
 from plan_kg import config, parsing, plugins
+from plan_kg.consensus import agreement, most_agreed
 from plan_kg.datasets import Example
 from plan_kg.domains import Domain
 from plan_kg.errors import PlanKGError
@@ -36,7 +37,7 @@ from plan_kg.knowledge import (
     task_room,
 )
 from plan_kg.retrieval import Pool
-from plan_kg.selection import display, programs_prompt
+from plan_kg.selection import admissible_program, display, programs_prompt
 from plan_kg.steps import write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import AdmissibleSteps
@@ -78,6 +79,8 @@ class Settings:
     width: int = 8  # score: candidates scored in full each step (the likeliest first words)
     hints_in_prompt: bool = False  # score: the hints as a "Hints:" line too, not only as candidates
     hint_bonus: float = 1.0  # score: added to a hint's score (a prior for knowledge over the programs)
+    skip_loops: bool = True  # a step that would go round a loop gives way to the next candidate
+    consensus: bool = True  # of the model's plan and the retrieved programs, the one agreeing most with the rest
     # Planning with the simulator (docs/execution.md): each chosen step runs in VirtualHome's evolving graph
     # before it is accepted, and one that fails gives way to the selector's next candidate.
     execute: bool = False
@@ -104,7 +107,8 @@ class Settings:
 
 
 # The paper's PLAN as this project first implemented it (the README's earlier tables).
-PRESETS = {"paper": {"selector": "generate", "retrieve": 0, "domain_hints": False}}
+PRESETS = {"paper": {"selector": "generate", "retrieve": 0, "domain_hints": False, "skip_loops": False,
+                     "consensus": False}}
 # The ablations: settings changed from PLAN's (``evaluate --ablation NAME`` runs the planner plan-NAME).
 ABLATIONS: dict[str, dict[str, Any]] = {
     "no-adaption": {"adaption": False},
@@ -116,6 +120,8 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-repeat-penalty": {"repeat_penalty": 0.0},
     "hints-in-prompt": {"hints_in_prompt": True},
     "no-domain-knowledge": {"domain_hints": False, "hint_bonus": 0.0},
+    "no-skip-loops": {"skip_loops": False},
+    "no-consensus": {"consensus": False},
 }
 
 
@@ -329,8 +335,22 @@ class Planner:
             seed=self.seed,
             done=self.domain.done,
             accept=accept,
+            skip_loops=s.skip_loops,
         )
         timings.update(written.timings)
+        steps, consensus = written.steps, None
+        if s.consensus and programs and admissible is not None and accept is None:
+            # A plan an executor checked step by step is kept as it is.
+            started = time.perf_counter()
+            candidates = [steps] + [admissible_program(program, admissible, s.threshold)[: s.max_steps]
+                                    for program in programs]
+            scores = agreement(candidates)
+            chosen = most_agreed(candidates)
+            steps = candidates[chosen]
+            consensus = {"candidates": ["model"] + [p.task for p in programs], "agreement": scores,
+                         "chosen": "model" if chosen == 0 else programs[chosen - 1].task,
+                         "model_steps": written.steps}
+            timings["selection"] += time.perf_counter() - started
         if checker is not None:
             timings["execution"] += checker.seconds  # the simulator's time, outside the selector's
         timings["total"] = sum(timings.values())
@@ -351,9 +371,10 @@ class Planner:
             "exemplars": [p.task for p in programs],
             "steps": written.trace,
             "stop_reason": written.stop_reason,
+            "consensus": consensus,
             "settings": asdict(s),
             "notes": notes,
         }
         if checker is not None:
             trace["execution"] = checker.trace(len(written.steps))
-        return Plan(task, self.domain.name, written.steps, trace, timings)
+        return Plan(task, self.domain.name, steps, trace, timings)

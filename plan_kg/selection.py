@@ -186,6 +186,12 @@ class ScoreSelector:
         return Choice(ranked + rest)
 
 
+def admissible_program(program, admissible: Admissible, threshold: float) -> list[str]:
+    """A retrieved program's steps as the domain's admissible steps, those whose nearest is below ``threshold``
+    left out (as the score selector's shortlist has them)."""
+    return [m.step for m in admissible.match(list(program.steps)) if m.score >= threshold]
+
+
 def programs_prompt(programs: list) -> str:
     """Retrieved programs as the exemplar text, each ending in "Done", in the order given (most similar last)."""
     from plan_kg.datasets import format_program

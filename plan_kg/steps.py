@@ -6,7 +6,9 @@ back into the prompt, so the model continues from what the domain can do. The lo
 when the selector says so (its best match below the threshold, nothing written, the target length), when
 the domain's final step ("Done") is chosen, or when the plan starts to go round in a loop: the new step
 would repeat the last block of steps (A, B, A, B; the repeat is dropped), or come a third time. A greedy
-model that has gone round once goes round until ``max_steps``.
+model that has gone round once goes round until ``max_steps``. With ``skip_loops`` (the planner's default) a
+step that would go round gives way to the next ranked one instead, and the plan stops on a loop only when
+every ranked step would go round.
 """
 
 import time
@@ -27,6 +29,12 @@ def repeated_block(steps: list[str]) -> int:
         if steps[-k:] == steps[-2 * k : -k]:
             return k
     return 0
+
+
+def goes_round(steps: list[str], step: str) -> bool:
+    """Whether ``step`` after ``steps`` goes round: it repeats the last block of steps, or comes a third time
+    (going round a longer loop)."""
+    return bool(repeated_block(steps + [step])) or steps.count(step) >= 2
 
 
 @dataclass
@@ -51,12 +59,13 @@ def write_plan(
     seed: int | None = 0,
     done: str = "Done",
     accept: Callable[[str, list[str]], bool] | None = None,
+    skip_loops: bool = False,
 ) -> StepLoopResult:
     """Write a plan step by step; ``admissible=None`` keeps the generated text (an open domain).
 
     ``selector`` defaults to the paper's (generate and translate). ``accept(step, steps)`` may refuse a
     ranked step (an executor that cannot carry it out); the next one is taken, and the plan stops when the
-    selector's whole ranking is refused.
+    selector's whole ranking is refused. ``skip_loops``: a ranked step that would go round is passed over.
     """
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed)
@@ -73,8 +82,16 @@ def write_plan(
         if choice.stop or best is None:
             written.stop_reason = choice.stop or "empty"
             break
+        ranked = choice.ranked
+        if skip_loops:  # a step that would go round gives way to the next candidate
+            ranked = [c for c in ranked if not goes_round(written.steps, c.step)]
+            if not ranked:
+                written.stop_reason = "repeat"
+                break
+            best = ranked[0]
+            record.update(step=best.step, score=best.score)
         if accept is not None:
-            best = next((c for c in choice.ranked if accept(c.step, written.steps)), None)
+            best = next((c for c in ranked if accept(c.step, written.steps)), None)
             if best is None:
                 written.stop_reason = "refused"
                 break
@@ -83,10 +100,10 @@ def write_plan(
         if step.lower() == done.lower() or (choice.generated or "").lower() == done.lower():
             written.stop_reason = "done"
             break
-        looped = repeated_block(written.steps + [step])
-        if looped:  # the last `looped` steps came round again: keep one copy (the new step is not added)
-            del written.steps[len(written.steps) + 1 - looped :]
-        if looped or written.steps.count(step) >= 2:  # or a third time: going round a longer loop
+        if goes_round(written.steps, step):
+            looped = repeated_block(written.steps + [step])
+            if looped:  # the last `looped` steps came round again: keep one copy (the new step is not added)
+                del written.steps[len(written.steps) + 1 - looped :]
             written.stop_reason = "repeat"
             break
         written.steps.append(step)

@@ -7,6 +7,7 @@ import pytest
 from conftest import DATA, run_plan_kg
 
 from plan_kg import Planner, plugins
+from plan_kg.steps import goes_round
 
 BAD_TASKS = json.loads((DATA / "bad-inputs" / "tasks.json").read_text(encoding="utf-8"))
 ROBOTHOW = set(plugins.domain("robothow").steps)
@@ -27,10 +28,14 @@ def test_watch_tv_plan_is_admissible_and_grounded(planner):
     assert trace["procedural_prompt"] and all(s in ROBOTHOW for s in trace["admissible_prompt"])
     assert any("tv" in s or "television" in s for s in trace["admissible_prompt"])
     assert trace["stop_reason"] in {"max_steps", "done", "repeat", "length"}
-    # The default selector chose every step among a shortlist it shows, best first.
-    for record in trace["steps"][: len(plan.steps)]:
+    # The default selector chose every step among a shortlist it shows, best first; a better one was passed
+    # over only because it would have gone round a loop.
+    written = trace["consensus"]["model_steps"]
+    for i, record in enumerate(trace["steps"][: len(written)]):
         scores = [c["score"] for c in record["candidates"]]
-        assert record["step"] == record["candidates"][0]["step"] and scores == sorted(scores, reverse=True)
+        ranked = [c["step"] for c in record["candidates"]]
+        assert record["step"] == written[i] and scores == sorted(scores, reverse=True)
+        assert all(goes_round(written[:i], step) for step in ranked[: ranked.index(record["step"])])
     assert trace["exemplars"] and len(trace["exemplars"]) == 3
     assert set(plan.timings) >= {
         "parsing",

@@ -3,6 +3,7 @@
 import json
 import shutil
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -216,6 +217,16 @@ def test_loop_stops_below_threshold_on_repeat_empty_and_at_max(admissible):
     assert (len(capped.steps), capped.stop_reason) == (3, "max_steps")
 
 
+def test_skip_loops_passes_over_a_step_that_would_go_round(admissible):
+    lines = ["find television", "find the television", "switch on tv", "Done"]
+    stopped = write_plan("t", MockBackend(lines), admissible, [])
+    assert (stopped.steps, stopped.stop_reason) == (["find television"], "repeat")
+    skipped = write_plan("t", MockBackend(lines), admissible, [], skip_loops=True)
+    assert skipped.steps[0] == "find television" and len(skipped.steps) >= 2
+    assert all(a != b for a, b in zip(skipped.steps, skipped.steps[1:], strict=False))  # none twice in a row
+    assert skipped.stop_reason == "done"
+
+
 def test_repeated_block():
     assert repeated_block(["a", "b", "a", "b"]) == 2
     assert repeated_block(["a", "a"]) == 1
@@ -415,3 +426,11 @@ def test_the_paper_preset_and_its_overrides():
     assert (default.selector, default.retrieve, default.knowledge) == ("score", 3, True)
     with pytest.raises(PlanKGError, match="unknown preset 'gpt'; choose from: paper"):
         Settings.resolve("gpt")
+
+
+def test_every_ablation_is_named_in_the_evaluate_help():
+    from plan_kg.cli import evaluate
+    from plan_kg.planner import ABLATIONS
+
+    source = Path(evaluate.__file__).read_text(encoding="utf-8")
+    assert all(name in source for name in ABLATIONS)

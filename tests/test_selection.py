@@ -104,3 +104,34 @@ def test_display_and_programs_prompt():
     assert display("walk to living_room") == "Walk to living room"
     assert programs_prompt(PROGRAMS[:1]) == ("Task: Turn on TV\nStep 1: Walk to living room\nStep 2: Find television\n"
                                              "Step 3: Switch on television\nStep 4: Done")
+
+
+class OddStep:
+    """A selector plugin that writes one step no retrieved program holds, then stops."""
+
+    def choose(self, context, steps):
+        return Choice([Scored(context.done if steps else "grab coffee_cup", 1.0, {"source": "odd"})])
+
+
+class OddPlugin:
+    @hookimpl
+    def register_step_selectors(self, register):
+        register("odd", lambda **settings: OddStep())
+
+
+def test_consensus_puts_the_most_typical_program_in_place_of_a_plan_that_agrees_with_none():
+    from plan_kg import Planner
+
+    plugins.register_plugin(OddPlugin(), name="odd-selector")
+    try:
+        planner = Planner(selector="odd", knowledge=False)
+        plan = planner.plan("Watch TV", programs=PROGRAMS)
+        alone = planner.with_settings(consensus=False).plan("Watch TV", programs=PROGRAMS)
+    finally:
+        plugins.unregister_plugin("odd-selector")
+    assert alone.steps == ["grab coffee_cup"] and alone.trace["consensus"] is None
+    consensus = plan.trace["consensus"]
+    assert consensus["candidates"] == ["model", "Turn on TV", "Watch movie"]
+    assert consensus["model_steps"] == ["grab coffee_cup"] and consensus["chosen"] in {"Turn on TV", "Watch movie"}
+    assert consensus["agreement"][0] < min(consensus["agreement"][1:])
+    assert plan.steps[0] == "walk to living_room" and "switch on television" in plan.steps

@@ -10,8 +10,9 @@ from plan_kg.cli.plan import OPTION_HELP, backend_options
 from plan_kg.errors import PlanKGError
 
 PLANNERS_HELP = ("A planner plugin (plan-kg plugins lists them): plan, plan-execute (each step run in the task's "
-                 "environment first), plan-paper, llmap, vanilla, chain, nearest-task, second-human, reference (the "
-                 "task's own program), or a plugin's; repeat (default: plan, llmap, vanilla).")
+                 "environment first), plan-execute-scene (in the bare scene), plan-paper, llmap, vanilla, chain, "
+                 "nearest-task, second-human, reference (the task's own program), or a plugin's; repeat (default: "
+                 "plan, llmap, vanilla).")
 
 
 def evaluate(
@@ -23,8 +24,9 @@ def evaluate(
     planner: Annotated[list[str] | None, typer.Option("--planner", help=PLANNERS_HELP)] = None,
     ablation: Annotated[
         list[str] | None,
-        typer.Option("--ablation", help="no-knowledge, no-domain-knowledge, generate, no-length-stop, "
-                     "no-repeat-penalty, hints-in-prompt, no-adaption, no-symbolic, no-knowledge-translation; repeat."),
+        typer.Option("--ablation", help="no-knowledge, no-domain-knowledge, no-consensus, no-skip-loops, generate, "
+                     "no-length-stop, no-repeat-penalty, hints-in-prompt, no-adaption, no-symbolic, "
+                     "no-knowledge-translation; repeat."),
     ] = None,
     metric: Annotated[list[str] | None, typer.Option("--metric", help="A metric; repeat (default: all five).")] = None,
     limit: int = typer.Option(None, help="Only the first N tasks."),

@@ -168,6 +168,12 @@ def explain_plan(result) -> None:
             for i, s in enumerate(trace["steps"], 1)
         ],
     )
+    if trace.get("consensus"):
+        consensus = trace["consensus"]
+        agreed = ", ".join(f"{name} {score:.2f}" for name, score in zip(consensus["candidates"],
+                                                                        consensus["agreement"], strict=True))
+        console.print(f"[bold]Consensus[/bold] (mean ROUGE-1 with the others): {agreed}; the plan is "
+                      + ("the model's" if consensus["chosen"] == "model" else f"{consensus['chosen']}'s program"))
     console.print("Timings: " + ", ".join(f"{name} {seconds:.2f}s" for name, seconds in result.timings.items()))
 
 

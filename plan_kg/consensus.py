@@ -1,0 +1,35 @@
+"""Consensus among candidate plans: the one that agrees most with the others (minimum Bayes risk).
+
+The candidates are the model's plan and the retrieved programs (as admissible steps). Each is scored by its
+mean ROUGE-1 F1 (unigram overlap, ``plan_kg.metrics.words``) against the others, and the best is the plan; the
+model's plan wins a tie. A model's plan that wandered off (a loop stopped after one step, a less similar
+program followed to the end) agrees with none of the programs, and the most typical program takes its place.
+"""
+
+from collections import Counter
+
+from plan_kg.metrics import words
+
+
+def overlap_f1(a: list[str], b: list[str]) -> float:
+    """ROUGE-1 F1 of two plans' words."""
+    first, second = Counter(words(a)), Counter(words(b))
+    common = sum((first & second).values())
+    if not common:
+        return 0.0
+    precision, recall = common / sum(first.values()), common / sum(second.values())
+    return 2 * precision * recall / (precision + recall)
+
+
+def agreement(plans: list[list[str]]) -> list[float]:
+    """Each plan's mean overlap with the others."""
+    if len(plans) < 2:
+        return [1.0] * len(plans)
+    return [sum(overlap_f1(plan, other) for j, other in enumerate(plans) if j != i) / (len(plans) - 1)
+            for i, plan in enumerate(plans)]
+
+
+def most_agreed(plans: list[list[str]]) -> int:
+    """The index of the plan that agrees most with the others; the first wins a tie."""
+    scores = agreement(plans)
+    return max(range(len(plans)), key=lambda i: (scores[i], -i))

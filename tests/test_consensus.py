@@ -1,0 +1,28 @@
+"""Consensus among candidate plans (plan_kg.consensus): pure functions, checked against the evaluation's metric."""
+
+import pytest
+
+from plan_kg.consensus import agreement, most_agreed, overlap_f1
+from plan_kg.metrics import rouge1_f1
+
+TV = ["walk to living_room", "find remote_control", "switch on television"]
+TV_LONGER = ["walk to living_room", "find television", "switch on television", "sit on sofa"]
+ODD = ["grab coffee_cup"]
+
+
+@pytest.mark.parametrize(("a", "b"), [(TV, TV_LONGER), (TV, ODD), (["Walk to home office"], ["walk to home_office"]),
+                                      ([], TV)])
+def test_overlap_is_the_evaluations_rouge1_f1(a, b):
+    assert overlap_f1(a, b) == pytest.approx(rouge1_f1([a], [b])[0])
+
+
+def test_the_plan_agreeing_most_with_the_others_wins():
+    assert most_agreed([ODD, TV, TV_LONGER]) in (1, 2)
+    assert most_agreed([[], TV, TV_LONGER]) != 0  # an empty plan agrees with nothing
+    scores = agreement([ODD, TV, TV_LONGER])
+    assert scores[0] < min(scores[1:])
+
+
+def test_the_first_plan_wins_a_tie_and_one_plan_is_its_own_consensus():
+    assert most_agreed([TV, list(TV)]) == 0
+    assert agreement([TV]) == [1.0] and most_agreed([TV]) == 0
