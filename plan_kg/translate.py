@@ -18,6 +18,7 @@ from plan_kg.protocols import Translator
 
 # Embeddings shipped with the package, named as in the cache (see embeddings_name).
 PACKAGED_EMBEDDINGS = Path(__file__).parent / "data" / "embeddings"
+MATCHES_KEPT = 64  # texts lists whose matches AdmissibleSteps.match remembers
 
 
 def packaged_minilm_path() -> str:
@@ -160,6 +161,7 @@ class AdmissibleSteps:
         self.steps = list(dict.fromkeys(steps))  # unique, order kept, so ties resolve the same way
         self.translator = translator
         self.vectors = self._load_or_embed()
+        self._matched: dict[tuple[str, ...], list[Match]] = {}  # the retrieved programs are matched twice a plan
 
     def _load_or_embed(self) -> np.ndarray:
         name = embeddings_name(self.steps, self.translator.model_id)
@@ -181,12 +183,17 @@ class AdmissibleSteps:
         return vectors
 
     def match(self, texts: Sequence[str]) -> list[Match]:
-        """The nearest admissible step for each text."""
-        if not texts:
+        """The nearest admissible step for each text (the last texts matched are remembered)."""
+        key = tuple(texts)
+        if not key:
             return []
-        scores = cosine(self.translator.embed(texts), self.vectors)
-        best = scores.argmax(axis=1)
-        return [Match(self.steps[i], float(scores[row, i])) for row, i in enumerate(best)]
+        if key not in self._matched:
+            scores = cosine(self.translator.embed(list(key)), self.vectors)
+            best = scores.argmax(axis=1)
+            if len(self._matched) >= MATCHES_KEPT:
+                del self._matched[next(iter(self._matched))]
+            self._matched[key] = [Match(self.steps[i], float(scores[row, i])) for row, i in enumerate(best)]
+        return list(self._matched[key])
 
     def nearest(self, text: str, k: int) -> list[Match]:
         """The ``k`` admissible steps nearest to ``text``, best first (ties in step order, as ``match``)."""

@@ -290,6 +290,19 @@ def test_other_pipelines_load_through_sentence_transformers(tmp_path):
     assert vectors.shape == (2, 384) and np.allclose(np.linalg.norm(vectors, axis=1), 1.0, atol=1e-5)
 
 
+def test_matching_the_same_texts_again_does_not_embed_them_again(translator):
+    from plan_kg.translate import MATCHES_KEPT
+
+    counting = CountingTranslator(translator)
+    admissible = AdmissibleSteps(STEPS, counting)
+    counting.calls = 0
+    first = admissible.match(["switch the tv on", "sit down"])
+    assert admissible.match(("switch the tv on", "sit down")) == first and counting.calls == 1
+    for i in range(MATCHES_KEPT):
+        admissible.match([f"step {i}"])
+    assert admissible.match(["switch the tv on", "sit down"]) == first and counting.calls == MATCHES_KEPT + 2
+
+
 def test_admissible_embeddings_are_cached_on_disk(translator, tmp_path, monkeypatch):
     monkeypatch.setenv("PLAN_KG_CACHE", str(tmp_path))  # an empty cache, whatever earlier runs left in the shared one
     counting = CountingTranslator(translator)
