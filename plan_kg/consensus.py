@@ -29,7 +29,6 @@ def agreement(plans: list[list[str]]) -> list[float]:
             for i, plan in enumerate(plans)]
 
 
-def most_agreed(plans: list[list[str]]) -> int:
-    """The index of the plan that agrees most with the others; the first wins a tie."""
-    scores = agreement(plans)
-    return max(range(len(plans)), key=lambda i: (scores[i], -i))
+def most_agreed(scores: list[float]) -> int:
+    """The index of the plan that agrees most with the others, given their ``agreement``; the first wins a tie."""
+    return max(range(len(scores)), key=lambda i: (scores[i], -i))

@@ -345,7 +345,7 @@ class Planner:
             candidates = [steps] + [admissible_program(program, admissible, s.threshold)[: s.max_steps]
                                     for program in programs]
             scores = agreement(candidates)
-            chosen = most_agreed(candidates)
+            chosen = most_agreed(scores)
             steps = candidates[chosen]
             consensus = {"candidates": ["model"] + [p.task for p in programs], "agreement": scores,
                          "chosen": "model" if chosen == 0 else programs[chosen - 1].task,

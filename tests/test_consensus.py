@@ -17,12 +17,12 @@ def test_overlap_is_the_evaluations_rouge1_f1(a, b):
 
 
 def test_the_plan_agreeing_most_with_the_others_wins():
-    assert most_agreed([ODD, TV, TV_LONGER]) in (1, 2)
-    assert most_agreed([[], TV, TV_LONGER]) != 0  # an empty plan agrees with nothing
+    assert most_agreed(agreement([ODD, TV, TV_LONGER])) in (1, 2)
+    assert most_agreed(agreement([[], TV, TV_LONGER])) != 0  # an empty plan agrees with nothing
     scores = agreement([ODD, TV, TV_LONGER])
     assert scores[0] < min(scores[1:])
 
 
 def test_the_first_plan_wins_a_tie_and_one_plan_is_its_own_consensus():
-    assert most_agreed([TV, list(TV)]) == 0
-    assert agreement([TV]) == [1.0] and most_agreed([TV]) == 0
+    assert most_agreed(agreement([TV, list(TV)])) == 0
+    assert agreement([TV]) == [1.0] and most_agreed(agreement([TV])) == 0
