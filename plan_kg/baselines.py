@@ -6,7 +6,8 @@
   dataset's programs by task similarity, several samples per step, each translated and scored by
   similarity + beta x mean log-probability, a penalty for repeating the previous step, and its stop rule;
 - ``nearest-task``: no LM at all, the program of the most similar other task of the pool: a planner below
-  it is not yet planning;
+  it is not yet planning; ``nearest-program`` the same, with the task compared with each program's text
+  (the retrieval of ``retrieve_by = "program"``);
 - ``second-human``: another human program of the same task, where the pool has one: the ceiling.
 
 The pool never offers the task under test (nor, for a counterfactual variant, the tasks it was made from).
@@ -104,8 +105,8 @@ def llmap(example: Example, backend, admissible: Admissible | None, exemplar: Ex
                                       "stop_reason": stop_reason}}
 
 
-def nearest_task(example: Example, pool: Pool) -> dict:
-    found = pool.nearest(example)
+def nearest_task(example: Example, pool: Pool, by: str = "task") -> dict:
+    found = pool.nearest(example, by=by)
     if not found:
         raise PlanKGError(f"the pool holds no other task than {example.task!r}")
     nearest = found[0]

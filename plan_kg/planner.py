@@ -74,6 +74,7 @@ class Settings:
     domain_hints: bool = True  # only hints the domain can act on; the room the graph places the task in
     selector: str = "score"  # a step selector plugin: score (choose among admissible steps) or generate
     retrieve: int = 3  # programs retrieved from the domain's pool as exemplars; 0: its hand-written one
+    retrieve_by: str = "task"  # what the task is compared with: the pool's task names, or their programs' text
     repeat_penalty: float = 1.0  # score: subtracted once per earlier use of a step
     length_stop: bool = True  # score: stop at the median length of the retrieved programs
     width: int = 8  # score: candidates scored in full each step (the likeliest first words)
@@ -122,6 +123,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-domain-knowledge": {"domain_hints": False, "hint_bonus": 0.0},
     "no-skip-loops": {"skip_loops": False},
     "no-consensus": {"consensus": False},
+    "retrieve-by-program": {"retrieve_by": "program"},  # not an ablation: the other retrieval, measured
 }
 
 
@@ -235,7 +237,7 @@ class Planner:
         """The programs of the ``k`` pool tasks most similar to ``task``, most similar last."""
         if self._pool is None:
             self._pool = Pool(list(self.domain.programs), self.translator)
-        return self._pool.nearest(Example("task", task, []), k, exclude_own=False)[::-1]
+        return self._pool.nearest(Example("task", task, []), k, exclude_own=False, by=self.settings.retrieve_by)[::-1]
 
     def admissible(self) -> AdmissibleSteps | None:
         if self.domain.steps is None:

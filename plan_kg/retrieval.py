@@ -9,12 +9,13 @@ import json
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
-from plan_kg.datasets import Example, parse_program
+from plan_kg.datasets import Example, format_program, parse_program
 from plan_kg.errors import PlanKGError
 
 E = TypeVar("E", bound=Example)  # chain-of-thought exemplars are pooled too
+RETRIEVE_BY = ("task", "program")
 
 
 class Pool(Generic[E]):
@@ -26,17 +27,27 @@ class Pool(Generic[E]):
             self.programs[program.task].append(program)
         self.tasks = list(self.programs)
         self.translator = translator
-        self.vectors = translator.embed(self.tasks) if self.tasks else None
+        self.vectors: dict[str, Any] = {}  # by what is embedded: "task" (the name) or "program" (its text)
 
-    def nearest(self, example: Example, k: int = 1, exclude_own: bool = True) -> list[E]:
+    def nearest(self, example: Example, k: int = 1, exclude_own: bool = True, by: str = "task") -> list[E]:
         """The first program of each of the ``k`` tasks most similar to ``example.task``: never its own (nor
-        those it was made from) unless ``exclude_own`` is off, as for a user's task."""
+        those it was made from) unless ``exclude_own`` is off, as for a user's task. ``by`` "task" compares
+        the task with the pool's task names, "program" with each task's program text (name and steps)."""
         if not self.tasks or k < 1:
             return []
         excluded = {task.lower() for task in example.source_tasks} if exclude_own else set()
-        scores = self.vectors @ self.translator.embed([example.task])[0]
+        scores = self.embedded(by) @ self.translator.embed([example.task])[0]
         ranked = [i for i in scores.argsort()[::-1] if self.tasks[i].lower() not in excluded]
         return [self.programs[self.tasks[i]][0] for i in ranked[:k]]
+
+    def embedded(self, by: str):
+        if by not in RETRIEVE_BY:
+            raise PlanKGError(f"unknown retrieve_by {by!r}; choose from: {', '.join(RETRIEVE_BY)}")
+        if by not in self.vectors:
+            firsts = [self.programs[task][0] for task in self.tasks]
+            texts = self.tasks if by == "task" else [format_program(p.task, list(p.steps)) for p in firsts]
+            self.vectors[by] = self.translator.embed(texts)
+        return self.vectors[by]
 
     def second_human(self, example: Example) -> list[str] | None:
         """A human program of the same task that differs from the reference, if the pool has one."""

@@ -8,6 +8,7 @@ from conftest import build_tiny_gpt2, write_layout
 from plan_kg import plugins
 from plan_kg.baselines import LLMaPSettings, Pool, chain_prompt
 from plan_kg.datasets import ChainExemplar, Example
+from plan_kg.errors import PlanKGError
 
 PROGRAMS = [
     Example("p0", "Watch TV", ["Walk to living room", "Switch on television"]),
@@ -31,6 +32,18 @@ def test_nearest_never_offers_the_task_under_test(pool):
 def test_nearest_never_offers_the_sources_of_a_variant(pool):
     variant = Example("v", "Watch TV and Wash dishes", [], ("Watch TV", "Wash dishes"))
     assert [e.task for e in pool.nearest(variant, k=5)] == ["Watch movie"]
+
+
+def test_nearest_by_program_text_finds_a_task_named_otherwise():
+    """A pool task whose name says little ("Relax") but whose program is about the task's object."""
+    pool = Pool([PROGRAMS[3], Example("p4", "Turn off the lights", ["Walk to bedroom", "Switch off light"]),
+                 Example("p5", "Relax", ["Walk to living room", "Sit on sofa", "Switch on television"])],
+                plugins.translator())
+    task = Example("t", "Turn on the television", [])
+    assert pool.nearest(task, by="task")[0].task != "Relax"
+    assert pool.nearest(task, by="program")[0].task == "Relax"
+    with pytest.raises(PlanKGError, match="unknown retrieve_by 'steps'"):
+        pool.nearest(task, by="steps")
 
 
 def test_second_human_differs_from_the_reference(pool):

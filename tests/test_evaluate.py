@@ -32,7 +32,7 @@ def read_plans(out):
 def test_outputs_of_a_run(cli, data, tmp_path):
     out = tmp_path / "out"
     code, stdout, err = cli("evaluate", "--dataset", "robothow", "--data", data, "--planner", "nearest-task",
-                            "--planner", "second-human", "--out", out, "--json", *FAST)
+                            "--planner", "second-human", "--planner", "nearest-program", "--out", out, "--json", *FAST)
     assert code == 0, err
     result = json.loads(stdout)
     assert (result["dataset"], result["setting"], result["tasks"]) == ("robothow", "original", 3)
@@ -43,9 +43,10 @@ def test_outputs_of_a_run(cli, data, tmp_path):
     assert result["summary"]["second-human"]["tasks"] == 1
     plans = {(r["planner"], r["task"]): r for r in read_plans(out)}
     assert plans[("nearest-task", "Watch TV")]["trace"]["nearest_task"] != "Watch TV"
+    assert plans[("nearest-program", "Watch TV")]["trace"]["nearest_task"] == "Get milk"  # never its own
     assert plans[("second-human", "Watch TV")]["steps"] == ["Find remote control", "Switch on television"]
     rows = list(csv.DictReader((out / "metrics.csv").open(encoding="utf-8")))
-    assert len(rows) == 6 and set(rows[0]) >= {"planner", "id", "task", "sbleu", "rouge1_f1", "steps", "seconds"}
+    assert len(rows) == 9 and set(rows[0]) >= {"planner", "id", "task", "sbleu", "rouge1_f1", "steps", "seconds"}
     summary = (out / "summary.md").read_text(encoding="utf-8")
     assert "| planner | sbleu | rouge1_f1 |" in summary and "| nearest-task |" in summary
 

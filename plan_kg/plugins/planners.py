@@ -1,5 +1,5 @@
 """The built-in planners of ``plan-kg evaluate``: PLAN, its ablations, plan-paper and plan-execute, and the
-baselines (llmap, vanilla, chain, nearest-task, second-human, reference).
+baselines (llmap, vanilla, chain, nearest-task, nearest-program, second-human, reference).
 
 Each factory gets the evaluation's ``plan_kg.evaluation.EvaluationContext`` and returns a function from a
 task (``plan_kg.datasets.Example``) to ``{"steps": [...], "trace": {...}, "timings": {...}}``.
@@ -25,7 +25,7 @@ def plan(context, changes: dict | None = None, scene_only: bool = False):
 
     def run_plan(example: Example) -> dict:
         # The pool without the task under test, most similar last, as the planner retrieves.
-        programs = context.pool().nearest(example, planner.settings.retrieve)[::-1]
+        programs = context.pool().nearest(example, planner.settings.retrieve, by=planner.settings.retrieve_by)[::-1]
         # With the simulator, each step runs in the task's environment, the one the metrics judge in.
         task_scene = planner.settings.execute and not scene_only
         environment = task_environment(tuple(example.steps)) if task_scene else None
@@ -81,10 +81,10 @@ def llmap(context):
     return run_llmap
 
 
-def nearest_task(context):
+def nearest_task(context, by: str = "task"):
     from plan_kg import baselines
 
-    return lambda example: baselines.nearest_task(example, context.pool())
+    return lambda example: baselines.nearest_task(example, context.pool(), by=by)
 
 
 def second_human(context):
@@ -112,5 +112,6 @@ def register_planners(register):
     register("vanilla", vanilla)
     register("chain", chain)
     register("nearest-task", nearest_task)
+    register("nearest-program", partial(nearest_task, by="program"))
     register("second-human", second_human)
     register("reference", reference)
