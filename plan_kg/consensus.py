@@ -1,8 +1,9 @@
 """Consensus among candidate plans: the one that agrees most with the others (minimum Bayes risk).
 
 The candidates are the model's plan and the retrieved programs (as admissible steps). Each is scored by its
-mean ROUGE-1 F1 (unigram overlap, ``plan_kg.metrics.words``) against the others, and the best is the plan; the
-model's plan wins a tie. A model's plan that wandered off (a loop stopped after one step, a less similar
+mean ROUGE-1 F1 (unigram overlap, ``plan_kg.metrics.words``) against the others and the voters (the programs
+nearest the task by their text, which the prompt does not hold), and the best is the plan; the model's plan
+wins a tie. A model's plan that wandered off (a loop stopped after one step, a less similar
 program followed to the end) agrees with none of the programs, and the most typical program takes its place.
 """
 
@@ -21,11 +22,12 @@ def overlap_f1(a: list[str], b: list[str]) -> float:
     return 2 * precision * recall / (precision + recall)
 
 
-def agreement(plans: list[list[str]]) -> list[float]:
-    """Each plan's mean overlap with the others."""
-    if len(plans) < 2:
+def agreement(plans: list[list[str]], voters: list[list[str]] | None = None) -> list[float]:
+    """Each plan's mean overlap with the other plans and the ``voters`` (plans that are not candidates)."""
+    others = len(plans) - 1 + len(voters or [])
+    if others < 1:
         return [1.0] * len(plans)
-    return [sum(overlap_f1(plan, other) for j, other in enumerate(plans) if j != i) / (len(plans) - 1)
+    return [sum(overlap_f1(plan, other) for other in plans[:i] + plans[i + 1 :] + (voters or [])) / others
             for i, plan in enumerate(plans)]
 
 

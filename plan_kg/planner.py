@@ -82,6 +82,7 @@ class Settings:
     hint_bonus: float = 1.0  # score: added to a hint's score (a prior for knowledge over the programs)
     skip_loops: bool = True  # a step that would go round a loop gives way to the next candidate
     consensus: bool = True  # of the model's plan and the retrieved programs, the one agreeing most with the rest
+    voters: int = 5  # consensus: the programs nearest the task by their text also vote (those not in the prompt)
     # Planning with the simulator (docs/execution.md): each chosen step runs in VirtualHome's evolving graph
     # before it is accepted, and one that fails gives way to the selector's next candidate.
     execute: bool = False
@@ -102,14 +103,14 @@ class Settings:
             raise PlanKGError("hops must be 1, 2 or 3")
         if settings.max_steps < 1 or settings.top_k < 1 or settings.concept_ratio < 1:
             raise PlanKGError("max_steps, top_k and concept_ratio must be at least 1")
-        if settings.retrieve < 0:
-            raise PlanKGError("retrieve must be 0 or more")
+        if settings.retrieve < 0 or settings.voters < 0:
+            raise PlanKGError("retrieve and voters must be 0 or more")
         return settings
 
 
 # The paper's PLAN as this project first implemented it (the README's earlier tables).
 PRESETS = {"paper": {"selector": "generate", "retrieve": 0, "domain_hints": False, "skip_loops": False,
-                     "consensus": False}}
+                     "consensus": False, "voters": 0}}
 # The ablations: settings changed from PLAN's (``evaluate --ablation NAME`` runs the planner plan-NAME).
 ABLATIONS: dict[str, dict[str, Any]] = {
     "no-adaption": {"adaption": False},
@@ -123,6 +124,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-domain-knowledge": {"domain_hints": False, "hint_bonus": 0.0},
     "no-skip-loops": {"skip_loops": False},
     "no-consensus": {"consensus": False},
+    "no-voters": {"voters": 0},
     "retrieve-by-program": {"retrieve_by": "program"},  # not an ablation: the other retrieval, measured
 }
 
@@ -233,11 +235,12 @@ class Planner:
         other.selector = plugins.step_selector(other.settings.selector, **asdict(other.settings))
         return other
 
-    def retrieve(self, task: str, k: int) -> list[Example]:
+    def retrieve(self, task: str, k: int, by: str | None = None) -> list[Example]:
         """The programs of the ``k`` pool tasks most similar to ``task``, most similar last."""
         if self._pool is None:
             self._pool = Pool(list(self.domain.programs), self.translator)
-        return self._pool.nearest(Example("task", task, []), k, exclude_own=False, by=self.settings.retrieve_by)[::-1]
+        by = by or self.settings.retrieve_by
+        return self._pool.nearest(Example("task", task, []), k, exclude_own=False, by=by)[::-1]
 
     def admissible(self) -> AdmissibleSteps | None:
         if self.domain.steps is None:
@@ -245,10 +248,11 @@ class Planner:
         return _admissible(self.domain, self.translator_name, self.translator_model)
 
     def plan(self, task: str, exemplar: str | None = None, programs: list[Example] | None = None,
-             accept=None, environment=None) -> Plan:
-        """Plan ``task``. ``programs`` (most similar last) replace the ones retrieved from the domain's pool, as
-        evaluation does to keep the task under test out; ``exemplar`` (a program in the prompt format)
-        replaces the exemplar text made from them (the paper preset: the domain's one-shot example).
+             voters: list[Example] | None = None, accept=None, environment=None) -> Plan:
+        """Plan ``task``. ``programs`` (most similar last) and the consensus's ``voters`` replace the ones
+        retrieved from the domain's pool, as evaluation does to keep the task under test out; ``exemplar`` (a
+        program in the prompt format) replaces the exemplar text made from them (the paper preset: the
+        domain's one-shot example).
         ``accept(step, steps)`` may refuse a step (an executor): the selector's next candidate is taken. With
         ``execute``, a step must also run in ``environment`` (a ``plan_kg.execution.Environment``; default the
         bare scene), as evaluation does in each task's prepared environment."""
@@ -309,8 +313,12 @@ class Planner:
 
         if programs is None:
             programs = self.retrieve(task, s.retrieve) if s.retrieve and self.domain.programs else []
+        if voters is None:
+            voters = self.retrieve(task, s.voters, by="program") if s.voters and self.domain.programs else []
+        voters = [voter for voter in voters if voter.task not in {program.task for program in programs}]
         if room:
             programs = [opening_in(program, room, rooms) for program in programs]
+            voters = [opening_in(voter, room, rooms) for voter in voters]
         if exemplar is None:
             exemplar = programs_prompt(programs) if programs else self.exemplar
         lap("exemplar_retrieval")
@@ -344,12 +352,16 @@ class Planner:
         if s.consensus and programs and admissible is not None and accept is None:
             # A plan an executor checked step by step is kept as it is.
             started = time.perf_counter()
-            candidates = [steps] + [admissible_program(program, admissible, s.threshold)[: s.max_steps]
-                                    for program in programs]
-            scores = agreement(candidates)
+
+            def as_steps(program: Example) -> list[str]:
+                return admissible_program(program, admissible, s.threshold)[: s.max_steps]
+
+            candidates = [steps] + [as_steps(program) for program in programs]
+            scores = agreement(candidates, [as_steps(voter) for voter in voters])
             chosen = most_agreed(scores)
             steps = candidates[chosen]
             consensus = {"candidates": ["model"] + [p.task for p in programs], "agreement": scores,
+                         "voters": [voter.task for voter in voters],
                          "chosen": "model" if chosen == 0 else programs[chosen - 1].task,
                          "model_steps": written.steps}
             timings["selection"] += time.perf_counter() - started

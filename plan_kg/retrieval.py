@@ -13,6 +13,7 @@ from typing import Any, Generic, TypeVar
 
 from plan_kg.datasets import Example, format_program, parse_program
 from plan_kg.errors import PlanKGError
+from plan_kg.translate import cached_embeddings
 
 E = TypeVar("E", bound=Example)  # chain-of-thought exemplars are pooled too
 RETRIEVE_BY = ("task", "program")
@@ -40,13 +41,17 @@ class Pool(Generic[E]):
         ranked = [i for i in scores.argsort()[::-1] if self.tasks[i].lower() not in excluded]
         return [self.programs[self.tasks[i]][0] for i in ranked[:k]]
 
-    def embedded(self, by: str):
+    def texts(self, by: str) -> list[str]:
+        """What retrieval ``by`` compares the task with: the task names, or each task's (first) program."""
         if by not in RETRIEVE_BY:
             raise PlanKGError(f"unknown retrieve_by {by!r}; choose from: {', '.join(RETRIEVE_BY)}")
+        if by == "task":
+            return self.tasks
+        return [format_program(task, list(self.programs[task][0].steps)) for task in self.tasks]
+
+    def embedded(self, by: str):
         if by not in self.vectors:
-            firsts = [self.programs[task][0] for task in self.tasks]
-            texts = self.tasks if by == "task" else [format_program(p.task, list(p.steps)) for p in firsts]
-            self.vectors[by] = self.translator.embed(texts)
+            self.vectors[by] = cached_embeddings(self.texts(by), self.translator)  # a program's text takes a while
         return self.vectors[by]
 
     def second_human(self, example: Example) -> list[str] | None:

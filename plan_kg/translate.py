@@ -69,7 +69,7 @@ class SentenceTransformerTranslator:
         # about the same length, with little padding to compute.
         order = np.argsort([len(text) for text in texts], kind="stable")
         chunk, parts = 16 * self.batch_size, []
-        with tqdm(total=len(texts), desc="plan-kg: embedding the admissible steps (once)", unit=" steps") as bar:
+        with tqdm(total=len(texts), desc="plan-kg: embedding steps or programs (once)", unit=" texts") as bar:
             for start in range(0, len(texts), chunk):
                 parts.append(self._encode([texts[i] for i in order[start : start + chunk]]))
                 bar.update(len(parts[-1]))
@@ -151,7 +151,29 @@ def embeddings_name(steps: Sequence[str], model_id: str) -> str:
 
 def embed_steps(steps: Sequence[str], translator) -> np.ndarray:
     # RobotHow writes objects as living_room; the model reads words.
-    return translator.embed([step.replace("_", " ") for step in steps], progress=len(steps) > 2000)
+    return translator.embed([step.replace("_", " ") for step in steps], progress=len(steps) > 500)
+
+
+def cached_embeddings(texts: Sequence[str], translator) -> np.ndarray:
+    """The embeddings of ``texts`` (steps, or a pool's programs), from the package or the cache, or embedded once
+    and cached."""
+    name = embeddings_name(texts, translator.model_id)
+    # The packaged domain's embeddings ship with plan-kg (float16, within 1e-4 of float32), so a first run
+    # does not spend minutes embedding RobotHow's 47,523 actions, and every machine plans with the same
+    # vectors. They come first, before any cache an older version wrote.
+    for path in (PACKAGED_EMBEDDINGS / name, config.cache_dir("embeddings") / name):
+        if path.is_file():
+            vectors = np.load(path).astype(np.float32, copy=False)  # the cache is float32 already
+            if vectors.shape[0] == len(texts):
+                return vectors
+    vectors = embed_steps(texts, translator)
+    # A name of this process's own, then an atomic rename: neither a crash nor a second process embedding
+    # the same texts at once (evaluate --jobs) can leave a half-written cache.
+    path = config.cache_dir("embeddings") / name
+    temporary = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npy")
+    np.save(temporary, vectors)
+    temporary.replace(path)
+    return vectors
 
 
 class AdmissibleSteps:
@@ -160,27 +182,8 @@ class AdmissibleSteps:
     def __init__(self, steps: Sequence[str], translator: Translator):
         self.steps = list(dict.fromkeys(steps))  # unique, order kept, so ties resolve the same way
         self.translator = translator
-        self.vectors = self._load_or_embed()
+        self.vectors = cached_embeddings(self.steps, translator)
         self._matched: dict[tuple[str, ...], list[Match]] = {}  # the retrieved programs are matched twice a plan
-
-    def _load_or_embed(self) -> np.ndarray:
-        name = embeddings_name(self.steps, self.translator.model_id)
-        # The packaged domain's embeddings ship with plan-kg (float16, within 1e-4 of float32), so a first run
-        # does not spend minutes embedding RobotHow's 47,523 actions, and every machine plans with the same
-        # vectors. They come first, before any cache an older version wrote.
-        for path in (PACKAGED_EMBEDDINGS / name, config.cache_dir("embeddings") / name):
-            if path.is_file():
-                vectors = np.load(path).astype(np.float32, copy=False)  # the cache is float32 already
-                if vectors.shape[0] == len(self.steps):
-                    return vectors
-        vectors = embed_steps(self.steps, self.translator)
-        # A name of this process's own, then an atomic rename: neither a crash nor a second process embedding
-        # the same steps at once (evaluate --jobs) can leave a half-written cache.
-        path = config.cache_dir("embeddings") / name
-        temporary = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npy")
-        np.save(temporary, vectors)
-        temporary.replace(path)
-        return vectors
 
     def match(self, texts: Sequence[str]) -> list[Match]:
         """The nearest admissible step for each text (the last texts matched are remembered)."""

@@ -26,3 +26,12 @@ def test_the_plan_agreeing_most_with_the_others_wins():
 def test_the_first_plan_wins_a_tie_and_one_plan_is_its_own_consensus():
     assert most_agreed(agreement([TV, list(TV)])) == 0
     assert agreement([TV]) == [1.0] and most_agreed(agreement([TV])) == 0
+
+
+def test_voters_vote_but_are_never_chosen():
+    # Two candidates tie on each other, so the first would win; a voter like the second tips it.
+    assert most_agreed(agreement([ODD, TV])) == 0
+    scores = agreement([ODD, TV], voters=[TV_LONGER])
+    assert len(scores) == 2 and most_agreed(scores) == 1
+    assert scores[1] == pytest.approx((overlap_f1(TV, ODD) + overlap_f1(TV, TV_LONGER)) / 2)
+    assert agreement([TV], voters=[TV_LONGER]) == [pytest.approx(overlap_f1(TV, TV_LONGER))]

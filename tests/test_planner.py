@@ -95,7 +95,8 @@ def test_plan_command_json(cli):
 def test_plan_command_explain_and_table(cli):
     code, out, _ = cli("plan", "Watch TV", "--max-steps", "2", "--explain")
     assert code == 0
-    for part in ["Entities: watch tv, tv", "Subgraph:", "P_G:", "P^_G:", "admissible step", "Plan: Watch TV"]:
+    for part in ["Entities: watch tv, tv", "Subgraph:", "P_G:", "P^_G:", "admissible step", "Plan: Watch TV",
+                 "Consensus (mean ROUGE-1 with the others and the voters:"]:
         assert part in out
 
 

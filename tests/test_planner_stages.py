@@ -317,13 +317,18 @@ def test_admissible_embeddings_are_cached_on_disk(translator, tmp_path, monkeypa
 
 
 def test_the_packaged_domain_ships_its_embeddings(translator, tmp_path, monkeypatch):
+    from plan_kg.retrieval import Pool
     from plan_kg.translate import PACKAGED_EMBEDDINGS, embed_steps, embeddings_name
 
     monkeypatch.setenv("PLAN_KG_CACHE", str(tmp_path))  # nothing cached: the vectors must come from the package
-    steps = plugins.domain("robothow").steps
-    name = embeddings_name(list(dict.fromkeys(steps)), translator.model_id)
-    assert [path.name for path in PACKAGED_EMBEDDINGS.glob("*.npy")] == [name], \
+    domain = plugins.domain("robothow")
+    steps = domain.steps
+    pool = Pool(list(domain.programs), CountingTranslator(translator))
+    names = {embeddings_name(list(dict.fromkeys(steps)), translator.model_id),
+             embeddings_name(pool.texts("program"), translator.model_id)}
+    assert {path.name for path in PACKAGED_EMBEDDINGS.glob("*.npy")} == names, \
         "rebuild them: python scripts/build_packaged_embeddings.py"
+    assert pool.embedded("program").shape == (len(pool.tasks), 384) and pool.translator.calls == 0
     counting = CountingTranslator(translator)
     admissible = AdmissibleSteps(steps, counting)
     assert counting.calls == 0 and admissible.vectors.dtype == np.float32

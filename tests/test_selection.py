@@ -127,6 +127,7 @@ def test_consensus_puts_the_most_typical_program_in_place_of_a_plan_that_agrees_
         planner = Planner(selector="odd", knowledge=False)
         plan = planner.plan("Watch TV", programs=PROGRAMS)
         alone = planner.with_settings(consensus=False).plan("Watch TV", programs=PROGRAMS)
+        shared = planner.plan("Watch TV", programs=PROGRAMS, voters=PROGRAMS[1:])  # a voter in the prompt: none
     finally:
         plugins.unregister_plugin("odd-selector")
     assert alone.steps == ["grab coffee_cup"] and alone.trace["consensus"] is None
@@ -134,4 +135,8 @@ def test_consensus_puts_the_most_typical_program_in_place_of_a_plan_that_agrees_
     assert consensus["candidates"] == ["model", "Turn on TV", "Watch movie"]
     assert consensus["model_steps"] == ["grab coffee_cup"] and consensus["chosen"] in {"Turn on TV", "Watch movie"}
     assert consensus["agreement"][0] < min(consensus["agreement"][1:])
+    # The voters: the shipped pool's programs nearest "Watch TV" by their text, less those in the prompt.
+    nearest = [p.task for p in planner.retrieve("Watch TV", planner.settings.voters, by="program")]
+    assert consensus["voters"] == [task for task in nearest if task not in {"Turn on TV", "Watch movie"}]
+    assert consensus["voters"] and shared.trace["consensus"]["voters"] == []
     assert plan.steps[0] == "walk to living_room" and "switch on television" in plan.steps

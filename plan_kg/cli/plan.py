@@ -172,7 +172,9 @@ def explain_plan(result) -> None:
         consensus = trace["consensus"]
         agreed = ", ".join(f"{name} {score:.2f}" for name, score in zip(consensus["candidates"],
                                                                         consensus["agreement"], strict=True))
-        console.print(f"[bold]Consensus[/bold] (mean ROUGE-1 with the others): {agreed}; the plan is "
+        voters = ", ".join(consensus["voters"]) or "none"
+        console.print(f"[bold]Consensus[/bold] (mean ROUGE-1 with the others and the voters: {voters}): {agreed}; "
+                      "the plan is "
                       + ("the model's" if consensus["chosen"] == "model" else f"{consensus['chosen']}'s program"))
     console.print("Timings: " + ", ".join(f"{name} {seconds:.2f}s" for name, seconds in result.timings.items()))
 
