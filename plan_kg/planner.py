@@ -313,9 +313,10 @@ class Planner:
 
         if programs is None:
             programs = self.retrieve(task, s.retrieve) if s.retrieve and self.domain.programs else []
-        if voters is None:
-            voters = self.retrieve(task, s.voters, by="program") if s.voters and self.domain.programs else []
-        voters = [voter for voter in voters if voter.task not in {program.task for program in programs}]
+        if voters is None:  # only the consensus hears them
+            voters = self.retrieve(task, s.voters, by="program") if s.consensus and self.domain.programs else []
+        in_prompt = {program.task for program in programs}
+        voters = [voter for voter in voters if voter.task not in in_prompt]
         if room:
             programs = [opening_in(program, room, rooms) for program in programs]
             voters = [opening_in(voter, room, rooms) for voter in voters]
