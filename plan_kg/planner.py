@@ -36,7 +36,7 @@ from plan_kg.knowledge import (
     select,
     task_room,
 )
-from plan_kg.retrieval import Pool
+from plan_kg.retrieval import Pool, check_retrieve_by
 from plan_kg.selection import admissible_program, display, programs_prompt
 from plan_kg.steps import write_plan
 from plan_kg.symbolic import structure
@@ -105,6 +105,7 @@ class Settings:
             raise PlanKGError("max_steps, top_k and concept_ratio must be at least 1")
         if settings.retrieve < 0 or settings.voters < 0:
             raise PlanKGError("retrieve and voters must be 0 or more")
+        check_retrieve_by(settings.retrieve_by)  # before any model is loaded
         return settings
 
 

@@ -19,6 +19,11 @@ E = TypeVar("E", bound=Example)  # chain-of-thought exemplars are pooled too
 RETRIEVE_BY = ("task", "program")
 
 
+def check_retrieve_by(by: str) -> None:
+    if by not in RETRIEVE_BY:
+        raise PlanKGError(f"unknown retrieve_by {by!r}; choose from: {', '.join(RETRIEVE_BY)}")
+
+
 class Pool(Generic[E]):
     """Human programs by task, with task embeddings for retrieval."""
 
@@ -43,8 +48,7 @@ class Pool(Generic[E]):
 
     def texts(self, by: str) -> list[str]:
         """What retrieval ``by`` compares the task with: the task names, or each task's (first) program."""
-        if by not in RETRIEVE_BY:
-            raise PlanKGError(f"unknown retrieve_by {by!r}; choose from: {', '.join(RETRIEVE_BY)}")
+        check_retrieve_by(by)
         if by == "task":
             return self.tasks
         return [format_program(task, list(self.programs[task][0].steps)) for task in self.tasks]

@@ -444,6 +444,8 @@ def test_the_paper_preset_and_its_overrides():
     assert (default.selector, default.retrieve, default.knowledge) == ("score", 3, True)
     with pytest.raises(PlanKGError, match="unknown preset 'gpt'; choose from: paper"):
         Settings.resolve("gpt")
+    with pytest.raises(PlanKGError, match="unknown retrieve_by 'steps'; choose from: task, program"):
+        Settings.resolve(retrieve_by="steps")
 
 
 def test_every_ablation_is_named_in_the_evaluate_help():
