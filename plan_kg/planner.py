@@ -108,6 +108,11 @@ class Settings:
         check_retrieve_by(settings.retrieve_by)  # before any model is loaded
         return settings
 
+    @property
+    def voting(self) -> int:
+        """How many voters to retrieve: only the consensus hears them."""
+        return self.voters if self.consensus else 0
+
 
 # The paper's PLAN as this project first implemented it (the README's earlier tables).
 PRESETS = {"paper": {"selector": "generate", "retrieve": 0, "domain_hints": False, "skip_loops": False,
@@ -314,8 +319,8 @@ class Planner:
 
         if programs is None:
             programs = self.retrieve(task, s.retrieve) if s.retrieve and self.domain.programs else []
-        if voters is None:  # only the consensus hears them
-            voters = self.retrieve(task, s.voters, by="program") if s.consensus and self.domain.programs else []
+        if voters is None:
+            voters = self.retrieve(task, s.voting, by="program") if s.voting and self.domain.programs else []
         in_prompt = {program.task for program in programs}
         voters = [voter for voter in voters if voter.task not in in_prompt]
         if room:

@@ -23,19 +23,18 @@ def plan(context, changes: dict | None = None, scene_only: bool = False):
     base = context.plan_planner()
     planner = base.with_settings(**changes) if changes else base
     settings = planner.settings
-    voters = settings.voters if settings.consensus else 0  # only the consensus hears them
     # The pool's embeddings are made before any plan is timed (the text of WikiHow's pool takes minutes).
-    for by in {settings.retrieve_by} | ({"program"} if voters else set()):
+    for by in {settings.retrieve_by} | ({"program"} if settings.voting else set()):
         context.pool().embedded(by)
 
     def run_plan(example: Example) -> dict:
         # The pool without the task under test, most similar last, as the planner retrieves.
         programs = context.pool().nearest(example, settings.retrieve, by=settings.retrieve_by)[::-1]
-        voting = context.pool().nearest(example, voters, by="program")[::-1]
+        voters = context.pool().nearest(example, settings.voting, by="program")[::-1]
         # With the simulator, each step runs in the task's environment, the one the metrics judge in.
         task_scene = settings.execute and not scene_only
         environment = task_environment(tuple(example.steps)) if task_scene else None
-        return plan_result(planner.plan(example.task, programs=programs, voters=voting, environment=environment))
+        return plan_result(planner.plan(example.task, programs=programs, voters=voters, environment=environment))
 
     return run_plan
 
