@@ -7,12 +7,14 @@ backend: a local model plans in parallel only so, and with an HTTP backend N wor
 flight without asking any plugin (store, translator, backend) to be thread-safe.
 
 Workers ignore SIGINT: Ctrl-C reaches the whole process group, and this process alone decides what it means.
-Whatever ends the run here (Ctrl-C, an error, a worker that died) terminates every worker before
-``run`` returns or raises.
+Whatever ends the run here (Ctrl-C, SIGTERM, an error, a worker that died) terminates every worker before
+``run`` returns or raises: SIGTERM reaches this process alone (``kill PID``), and would otherwise end it at
+once and leave the workers planning on.
 """
 
 import multiprocessing
 import signal
+import threading
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import wait
 from typing import Any
@@ -23,8 +25,8 @@ STOP_SECONDS = 10  # how long a worker told to stop may take before it is killed
 
 
 def _stop(_signal, _frame):
-    # SIGTERM from the parent ends a worker as an exit, not a kill: its exit handlers run, and the locks its
-    # libraries made (tqdm's, torch's) are released rather than reported as leaked by multiprocessing.
+    # SIGTERM ends a worker, or the run, as an exit, not a kill: exit handlers and ``finally`` blocks run, and
+    # the locks its libraries made (tqdm's, torch's) are released rather than reported as leaked.
     raise SystemExit(128 + signal.SIGTERM)
 
 
@@ -52,6 +54,10 @@ def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence
     workers: dict = {}
     busy: dict = {}
     upcoming = iter(range(len(items)))
+    # Signal handlers can only be set from the main thread; a run started from another thread keeps them.
+    handles_sigterm = threading.current_thread() is threading.main_thread()
+    if handles_sigterm:
+        previous_sigterm = signal.signal(signal.SIGTERM, _stop)
     try:
         # Started with SIGINT blocked, which they inherit, so a Ctrl-C while a worker is still importing
         # cannot kill it with a traceback before it has set SIGINT aside; this process gets its own after.
@@ -97,3 +103,5 @@ def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence
                 worker.kill()
                 worker.join()
             channel.close()
+        if handles_sigterm:
+            signal.signal(signal.SIGTERM, previous_sigterm)

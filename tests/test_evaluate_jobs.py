@@ -1,6 +1,7 @@
 """``plan-kg evaluate --jobs N``: worker processes give the plans one process gives; Ctrl-C stops them all and a
-rerun resumes. The planners use a tiny random GPT-2 built here (cheap to load in every worker), at most four
-steps a plan and the step threshold at 0, so that a match however poor does not end a plan."""
+rerun resumes; SIGTERM stops them all too. The planners use a tiny random GPT-2 built here (cheap to load in
+every worker), at most four steps a plan and the step threshold at 0, so that a match however poor does not
+end a plan."""
 
 import json
 import os
@@ -75,15 +76,19 @@ def terminal_sigint() -> None:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
-@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads the process tree from /proc")
-def test_ctrl_c_stops_every_worker_and_a_rerun_resumes(tiny_model, small_plans, tmp_path):
-    out = tmp_path / "out"
-    command = [sys.executable, "-m", "plan_kg", "evaluate", "--dataset", "robothow", "--data", DATA / "robothow",
-               "--planner", "plan", "--model", tiny_model, "--jobs", "2", "--out", out, *FAST]
+def evaluate_command(model, out: Path) -> list[str]:
+    return list(map(str, [sys.executable, "-m", "plan_kg", "evaluate", "--dataset", "robothow", "--data",
+                          DATA / "robothow", "--planner", "plan", "--model", model, "--jobs", "2", "--out", out,
+                          *FAST]))
+
+
+def stop_after_the_first_plan(command: list[str], out: Path, stop) -> tuple[subprocess.Popen, str, set[int]]:
+    """Starts ``command``, calls ``stop(pid)`` once a plan is written, and gives back the process, its
+    stderr and its workers' PIDs."""
     # Its own process group, as a terminal's job: Ctrl-C sends SIGINT to the whole group, workers included.
     # And SIGINT as a terminal's job has it, whatever this process has: a test run started in the background
     # by a shell without job control ignores SIGINT, and its children would inherit that.
-    run = subprocess.Popen(list(map(str, command)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                            start_new_session=True, preexec_fn=terminal_sigint)
     try:
         deadline = time.monotonic() + 240
@@ -92,16 +97,24 @@ def test_ctrl_c_stops_every_worker_and_a_rerun_resumes(tiny_model, small_plans, 
             time.sleep(0.2)
         workers = descendants(run.pid)
         assert len(workers) >= 2  # two workers and multiprocessing's resource tracker
-        os.killpg(run.pid, signal.SIGINT)
+        stop(run.pid)
         _, err = run.communicate(timeout=60)
     finally:
         if run.poll() is None:
             os.killpg(run.pid, signal.SIGKILL)
-    assert run.returncode == 130 and err.strip().splitlines()[-1] == "Error: interrupted", err
     deadline = time.monotonic() + 10
     while any(alive(pid) for pid in workers) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(alive(pid) for pid in workers)
+    return run, err, workers
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads the process tree from /proc")
+def test_ctrl_c_stops_every_worker_and_a_rerun_resumes(tiny_model, small_plans, tmp_path):
+    out = tmp_path / "out"
+    command = evaluate_command(tiny_model, out)
+    run, err, _ = stop_after_the_first_plan(command, out, lambda pid: os.killpg(pid, signal.SIGINT))
+    assert run.returncode == 130 and err.strip().splitlines()[-1] == "Error: interrupted", err
     finished = plans_of(out)
     assert 1 <= len(finished) < 8  # the tests' RobotHow has 8 tasks
     # A rerun plans only what is missing: a mark on a finished plan survives it.
@@ -109,11 +122,22 @@ def test_ctrl_c_stops_every_worker_and_a_rerun_resumes(tiny_model, small_plans, 
     lines = [json.dumps({**record, "steps": ["a mark"]} if key == first else record)
              for key, record in finished.items()]
     (out / "plans.jsonl").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    rerun = subprocess.run(list(map(str, command)) + ["--json"], capture_output=True, text=True, timeout=600)
+    rerun = subprocess.run(command + ["--json"], capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
     resumed = plans_of(out)
     assert len(resumed) == 8 and resumed[first]["steps"] == ["a mark"]
     assert json.loads(rerun.stdout)["summary"]["plan"]["tasks"] == 8
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads the process tree from /proc")
+def test_sigterm_to_evaluate_alone_stops_its_workers_too(tiny_model, small_plans, tmp_path):
+    # `kill PID` reaches the parent only. Before, it died at once (exit -15) and left each worker planning its
+    # current task, for nothing, until it found its pipe closed.
+    out = tmp_path / "out"
+    run, err, _ = stop_after_the_first_plan(evaluate_command(tiny_model, out), out,
+                                            lambda pid: os.kill(pid, signal.SIGTERM))
+    assert run.returncode == 128 + signal.SIGTERM and "Traceback" not in err, err
+    assert 1 <= len(plans_of(out)) < 8  # what was planned is kept, each record whole
 
 
 def test_a_planner_that_cannot_be_built_in_the_workers_is_one_error_line(cli, tmp_path):
