@@ -50,6 +50,9 @@ class Domain:
     # Human programs to retrieve exemplars from; left out of the hash, which keys the embedded step set.
     programs: tuple[Example, ...] = field(default=(), compare=False, repr=False)
     rooms: tuple[str, ...] = ()  # the places a plan opens by walking to (as its steps name them)
+    # Its programs name each step once (a WikiHow article: 2 of the 1,004 repeat one; RobotHow's programs walk
+    # to a room or find a thing again), so a plan that comes back to a step has run out of its own.
+    distinct_steps: bool = False
 
 
 def read_steps(path: str | Path) -> list[str]:
@@ -97,7 +100,7 @@ def wikihow(steps_file=None) -> Domain:
     folder = Path(steps_file).parent
     pool = next((folder / name for name in ("programs.json", "tasks.json") if (folder / name).exists()), None)
     programs = read_programs(pool) if pool else ()
-    return Domain("wikihow", tuple(read_steps(steps_file)), WIKIHOW_EXEMPLAR, programs=programs)
+    return Domain("wikihow", tuple(read_steps(steps_file)), WIKIHOW_EXEMPLAR, programs=programs, distinct_steps=True)
 
 
 def open_domain(steps_file=None) -> Domain:

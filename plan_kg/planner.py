@@ -81,6 +81,7 @@ class Settings:
     hints_in_prompt: bool = False  # score: the hints as a "Hints:" line too, not only as candidates
     hint_bonus: float = 1.0  # score: added to a hint's score (a prior for knowledge over the programs)
     skip_loops: bool = True  # a step that would go round a loop gives way to the next candidate
+    stop_on_repeat: bool = True  # in a domain of distinct steps (WikiHow), a step already in the plan ends it
     consensus: bool = True  # of the model's plan and the retrieved programs, the one agreeing most with the rest
     voters: int = 5  # consensus: the programs nearest the task by their text also vote (those not in the prompt)
     # Planning with the simulator (docs/execution.md): each chosen step runs in VirtualHome's evolving graph
@@ -116,7 +117,7 @@ class Settings:
 
 # The paper's PLAN as this project first implemented it (the README's earlier tables).
 PRESETS = {"paper": {"selector": "generate", "retrieve": 0, "domain_hints": False, "skip_loops": False,
-                     "consensus": False, "voters": 0}}
+                     "stop_on_repeat": False, "consensus": False, "voters": 0}}
 # The ablations: settings changed from PLAN's (``evaluate --ablation NAME`` runs the planner plan-NAME).
 ABLATIONS: dict[str, dict[str, Any]] = {
     "no-adaption": {"adaption": False},
@@ -129,6 +130,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "hints-in-prompt": {"hints_in_prompt": True},
     "no-domain-knowledge": {"domain_hints": False, "hint_bonus": 0.0},
     "no-skip-loops": {"skip_loops": False},
+    "no-stop-on-repeat": {"stop_on_repeat": False},
     "no-consensus": {"consensus": False},
     "no-voters": {"voters": 0},
     "retrieve-by-program": {"retrieve_by": "program"},  # not an ablation: the other retrieval, measured
@@ -353,6 +355,7 @@ class Planner:
             done=self.domain.done,
             accept=accept,
             skip_loops=s.skip_loops,
+            distinct=s.stop_on_repeat and self.domain.distinct_steps,
         )
         timings.update(written.timings)
         steps, consensus = written.steps, None

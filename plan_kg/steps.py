@@ -8,7 +8,8 @@ the domain's final step ("Done") is chosen, or when the plan starts to go round 
 would repeat the last block of steps (A, B, A, B; the repeat is dropped), or come a third time. A greedy
 model that has gone round once goes round until ``max_steps``. With ``skip_loops`` (the planner's default) a
 step that would go round gives way to the next ranked one instead, and the plan stops on a loop only when
-every ranked step would go round.
+every ranked step would go round. In a domain whose programs name each step once (``distinct``: WikiHow), a
+step already in the plan ends it.
 """
 
 import time
@@ -60,12 +61,14 @@ def write_plan(
     done: str = "Done",
     accept: Callable[[str, list[str]], bool] | None = None,
     skip_loops: bool = False,
+    distinct: bool = False,
 ) -> StepLoopResult:
     """Write a plan step by step; ``admissible=None`` keeps the generated text (an open domain).
 
     ``selector`` defaults to the paper's (generate and translate). ``accept(step, steps)`` may refuse a
     ranked step (an executor that cannot carry it out); the next one is taken, and the plan stops when the
     selector's whole ranking is refused. ``skip_loops``: a ranked step that would go round is passed over.
+    ``distinct``: the chosen step, if already in the plan, ends it.
     """
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed)
@@ -100,7 +103,7 @@ def write_plan(
         if step.lower() == done.lower() or (choice.generated or "").lower() == done.lower():
             written.stop_reason = "done"
             break
-        if goes_round(written.steps, step):
+        if goes_round(written.steps, step) or (distinct and step in written.steps):
             looped = repeated_block(written.steps + [step])
             if looped:  # the last `looped` steps came round again: keep one copy (the new step is not added)
                 del written.steps[len(written.steps) + 1 - looped :]

@@ -227,6 +227,15 @@ def test_skip_loops_passes_over_a_step_that_would_go_round(admissible):
     assert skipped.stop_reason == "done"
 
 
+def test_distinct_ends_a_plan_at_a_step_it_already_has(admissible):
+    lines = ["find television", "sit on sofa", "find television", "switch on tv", "Done"]
+    again = write_plan("t", MockBackend(lines), admissible, [], skip_loops=True)
+    assert again.steps == ["find television", "sit on sofa", "find television", "switch on television"]
+    for skip_loops in (False, True):
+        once = write_plan("t", MockBackend(lines), admissible, [], skip_loops=skip_loops, distinct=True)
+        assert (once.steps, once.stop_reason) == (["find television", "sit on sofa"], "repeat")
+
+
 def test_repeated_block():
     assert repeated_block(["a", "b", "a", "b"]) == 2
     assert repeated_block(["a", "a"]) == 1

@@ -1,6 +1,9 @@
 """Step selectors and the backend's scoring of continuations, on the packaged Gemma 3 270M and all-MiniLM-L6-v2."""
 
+import json
+
 import pytest
+from conftest import DATA
 
 from plan_kg import plugins
 from plan_kg.backends.models import is_installed
@@ -98,6 +101,43 @@ def test_a_selector_plugin_is_used_by_the_planner():
         plugins.unregister_plugin("first-selector")
     assert plan.steps == PROGRAMS[0].steps
     assert plan.trace["steps"][0]["candidates"] == [{"step": "Walk to living room", "score": 1.0, "source": "first"}]
+
+
+WIKIHOW_STEPS = json.loads((DATA / "wikihow" / "steps.json").read_text(encoding="utf-8"))[:4]
+
+
+class ComesBack:
+    """A selector plugin that comes back to its first step once: a, b, c, a, d, Done."""
+
+    order = [*WIKIHOW_STEPS[:3], WIKIHOW_STEPS[0], WIKIHOW_STEPS[3]]
+
+    def choose(self, context, steps):
+        step = self.order[len(steps)] if len(steps) < len(self.order) else context.done
+        return Choice([Scored(step, 1.0, {"source": "comes-back"})])
+
+
+class ComesBackPlugin:
+    @hookimpl
+    def register_step_selectors(self, register):
+        register("comes-back", lambda **settings: ComesBack())
+
+
+def test_a_step_already_in_a_wikihow_plan_ends_it():
+    # WikiHow's articles name each step once; RobotHow's programs walk to a room again (Domain.distinct_steps).
+    from plan_kg import Planner
+
+    assert not plugins.domain("robothow").distinct_steps
+    plugins.register_plugin(ComesBackPlugin(), name="comes-back-selector")
+    try:
+        planner = Planner(domain="wikihow", steps_file=str(DATA / "wikihow" / "steps.json"), selector="comes-back",
+                          knowledge=False, retrieve=0, consensus=False)
+        once = planner.plan("How to Paint")
+        again = planner.with_settings(stop_on_repeat=False).plan("How to Paint")
+    finally:
+        plugins.unregister_plugin("comes-back-selector")
+    assert planner.domain.distinct_steps
+    assert (once.steps, once.trace["stop_reason"]) == (WIKIHOW_STEPS[:3], "repeat")
+    assert (again.steps, again.trace["stop_reason"]) == (ComesBack.order, "done")
 
 
 def test_display_and_programs_prompt():

@@ -25,8 +25,8 @@ def evaluate(
     ablation: Annotated[
         list[str] | None,
         typer.Option("--ablation", help="no-knowledge, no-domain-knowledge, no-voters, no-consensus, no-skip-loops, "
-                     "generate, no-length-stop, no-repeat-penalty, hints-in-prompt, retrieve-by-program, "
-                     "no-adaption, no-symbolic, no-knowledge-translation; repeat."),
+                     "no-stop-on-repeat, generate, no-length-stop, no-repeat-penalty, hints-in-prompt, "
+                     "retrieve-by-program, no-adaption, no-symbolic, no-knowledge-translation; repeat."),
     ] = None,
     metric: Annotated[list[str] | None, typer.Option("--metric", help="A metric; repeat (default: all five).")] = None,
     limit: int = typer.Option(None, help="Only the first N tasks."),
