@@ -222,3 +222,26 @@ def test_processes_opening_a_fresh_home_at_once_all_read_the_starter_graph(plan_
     assert all(run.returncode == 0 for run in runs), [err for _, err in results]
     assert len({out for out, _ in results}) == 1 and int(results[0][0]) > 50000
     assert not list(plan_kg_home.glob("*.tmp"))
+
+
+def test_a_fresh_default_store_opens_while_another_process_reads_it(plan_kg_home):
+    # The race behind the test above: a worker opens the starter graph the moment another worker has linked it
+    # into place and is reading it. Switching a file to WAL needs it alone, and SQLite refuses that at once,
+    # without waiting, while someone reads; so the file must already be WAL when it appears.
+    import sqlite3
+
+    from plan_kg.kg.sqlite import DEFAULT_FILE, SqliteStore, _install_starter
+
+    SqliteStore().close()  # the starter graph built into the cache
+    path = plan_kg_home / DEFAULT_FILE
+    for name in (path.name, f"{path.name}-wal", f"{path.name}-shm"):
+        (plan_kg_home / name).unlink(missing_ok=True)
+    _install_starter(path)  # the first worker's copy, linked into place
+    other = sqlite3.connect(path, isolation_level=None)
+    other.execute("BEGIN")
+    edges = other.execute("SELECT count(*) FROM edge").fetchone()[0]
+    store = SqliteStore()
+    assert store.stats()["edges"] == edges > 50000
+    store.close()
+    other.close()
+    assert not list(plan_kg_home.glob("*.tmp*"))

@@ -265,9 +265,14 @@ def _install_starter(path: Path) -> None:
     # Copied under a temporary name and linked into place, so a concurrent first open never sees half a file;
     # a link, not a rename, because a rename would replace a file another process already has open (its WAL
     # then belongs to a file that is gone: "disk I/O error"). The first link wins, the others drop their copy.
+    # The copy is switched to WAL before it is linked: switching needs the file alone, and SQLite refuses it at
+    # once, without the busy wait, while another process reads it ("database is locked" under evaluate --jobs).
     scratch = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     shutil.copyfile(built, scratch)
     try:
+        db = sqlite3.connect(scratch)
+        db.execute("PRAGMA journal_mode=WAL")
+        db.close()  # the last connection: SQLite checkpoints and removes the scratch's -wal and -shm
         os.link(scratch, path)
     except FileExistsError:
         pass
