@@ -245,3 +245,18 @@ def test_a_fresh_default_store_opens_while_another_process_reads_it(plan_kg_home
     store.close()
     other.close()
     assert not list(plan_kg_home.glob("*.tmp*"))
+
+
+def test_a_damaged_cached_starter_graph_is_one_error_and_leaves_the_home_empty(cli, plan_kg_home, tmp_path,
+                                                                                monkeypatch):
+    monkeypatch.setenv("PLAN_KG_CACHE", str(tmp_path / "cache"))
+    code, _, err = cli("kg", "stats")
+    assert code == 0, err
+    for built in (tmp_path / "cache" / "starter-graph").glob("*.sqlite"):
+        built.write_bytes(b"not a database" * 100)
+    home = tmp_path / "other-home"
+    monkeypatch.setenv("PLAN_KG_HOME", str(home))
+    code, _, err = cli("kg", "stats")
+    assert code == 1 and err.strip().splitlines() == [
+        f"Error: cannot open the SQLite store {home / 'conceptnet.sqlite'}: file is not a database"]
+    assert not home.exists() or not list(home.iterdir())

@@ -15,7 +15,7 @@ import hashlib
 import os
 import shutil
 import sqlite3
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from importlib import resources
 from itertools import islice
 from pathlib import Path
@@ -47,8 +47,6 @@ class SqliteStore:
     def __init__(self, db: str | Path | None = None):
         if db is None:
             path = config.home() / DEFAULT_FILE
-            if not path.exists():
-                _install_starter(path)
         else:
             path = Path(db).expanduser()
             if path.is_dir():
@@ -56,6 +54,8 @@ class SqliteStore:
             path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
         try:
+            if db is None and not path.exists():
+                _install_starter(path)  # inside the try: a damaged cached copy is this store's one-line error
             self._db = sqlite3.connect(path, isolation_level=None)  # transactions are explicit
             self._db.executescript(
                 "PRAGMA page_size=16384; PRAGMA journal_mode=WAL; PRAGMA synchronous=NORMAL; PRAGMA temp_store=MEMORY;"
@@ -270,9 +270,8 @@ def _install_starter(path: Path) -> None:
     scratch = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     shutil.copyfile(built, scratch)
     try:
-        db = sqlite3.connect(scratch)
-        db.execute("PRAGMA journal_mode=WAL")
-        db.close()  # the last connection: SQLite checkpoints and removes the scratch's -wal and -shm
+        with closing(sqlite3.connect(scratch)) as db:  # closed last: SQLite checkpoints, drops -wal and -shm
+            db.execute("PRAGMA journal_mode=WAL")
         os.link(scratch, path)
     except FileExistsError:
         pass
