@@ -16,7 +16,8 @@ import multiprocessing
 import signal
 import threading
 from collections.abc import Callable, Sequence
-from multiprocessing.connection import wait
+from multiprocessing.connection import Connection, wait
+from multiprocessing.process import BaseProcess
 from typing import Any
 
 from plan_kg.errors import PlanKGError
@@ -48,10 +49,9 @@ def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence
     """``on_result(i, work(state, items[i]))`` for every item, ``state = setup(*args)`` once in each of ``jobs``
     worker processes. ``setup`` and ``work`` must be module-level functions and ``args`` and the items
     picklable. An exception that ``work`` lets out stops the run as a PlanKGError with its message."""
-    context = multiprocessing.get_context("spawn")
     # A pipe each, the next item sent to whichever worker is free: no shared queue that a terminated worker
     # could leave locked, and a worker that dies shows as its pipe's end.
-    workers: dict = {}
+    workers: dict[Connection, BaseProcess] = {}
     busy: dict = {}
     upcoming = iter(range(len(items)))
     # Signal handlers can only be set from the main thread; a run started from another thread keeps them.
@@ -59,21 +59,7 @@ def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence
     if handles_sigterm:
         previous_sigterm = signal.signal(signal.SIGTERM, _stop)
     try:
-        # Started with SIGINT blocked, which they inherit, so a Ctrl-C while a worker is still importing
-        # cannot kill it with a traceback before it has set SIGINT aside; this process gets its own after.
-        blocked = hasattr(signal, "pthread_sigmask")
-        if blocked:
-            previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
-            for _ in range(min(jobs, len(items))):
-                channel, far_end = context.Pipe()
-                worker = context.Process(target=_worker, args=(setup, args, work, far_end), daemon=True)
-                worker.start()
-                far_end.close()
-                workers[channel] = worker
-        finally:
-            if blocked:
-                signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        workers.update(start(min(jobs, len(items)), setup, args, work))
         for channel in workers:
             index = next(upcoming)
             channel.send(items[index])
@@ -94,14 +80,47 @@ def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence
                 if following is not None:
                     busy[channel] = following
     finally:
-        for worker in workers.values():
-            if worker.is_alive():
-                worker.terminate()
-        for channel, worker in workers.items():
-            worker.join(STOP_SECONDS)
-            if worker.is_alive():  # stuck where Python cannot raise (inside a long native call)
-                worker.kill()
-                worker.join()
-            channel.close()
+        stop(workers)
         if handles_sigterm:
             signal.signal(signal.SIGTERM, previous_sigterm)
+
+
+def start(jobs: int, setup: Callable, args: tuple, work: Callable) -> dict[Connection, BaseProcess]:
+    """``jobs`` worker processes, each running ``state = setup(*args)`` and then ``work(state, item)`` for every
+    item sent down its pipe, answering ``(result, None)`` or, once, ``(None, error message)`` before it ends:
+    ``{pipe: process}``. ``run`` uses them for a batch, ``plan-kg serve`` (``plan_kg.serve.pool``) for requests.
+    May be called from any thread; ``stop`` ends them."""
+    context = multiprocessing.get_context("spawn")
+    started: dict[Connection, BaseProcess] = {}
+    # Started with SIGINT blocked, which they inherit, so a Ctrl-C while a worker is still importing
+    # cannot kill it with a traceback before it has set SIGINT aside; this process gets its own after.
+    blocked = hasattr(signal, "pthread_sigmask")
+    if blocked:
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        for _ in range(jobs):
+            channel, far_end = context.Pipe()
+            worker = context.Process(target=_worker, args=(setup, args, work, far_end), daemon=True)
+            worker.start()
+            far_end.close()
+            started[channel] = worker
+    except BaseException:
+        stop(started)
+        raise
+    finally:
+        if blocked:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+    return started
+
+
+def stop(workers: dict[Connection, BaseProcess]) -> None:
+    """Terminate the workers of ``start`` (SIGTERM, then SIGKILL after ``STOP_SECONDS``) and close their pipes."""
+    for worker in workers.values():
+        if worker.is_alive():
+            worker.terminate()
+    for channel, worker in workers.items():
+        worker.join(STOP_SECONDS)
+        if worker.is_alive():  # stuck where Python cannot raise (inside a long native call)
+            worker.kill()
+            worker.join()
+        channel.close()
