@@ -5,9 +5,10 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "plan_kg"
 # The modules that may import plan_kg.plugins: the plugin layer itself, the command line, the planner and
-# the evaluation (which resolve the names a user gives), and the executor's scene lookup.
+# the evaluation (which resolve the names a user gives), the executor's scene lookup, and the server's one
+# module of calls into the library (names from a request).
 MAY_IMPORT_PLUGINS = ("plan_kg.plugins", "plan_kg.cli", "plan_kg.planner", "plan_kg.evaluation",
-                      "plan_kg.execution.scenes")
+                      "plan_kg.execution.scenes", "plan_kg.serve.library")
 
 
 def module_name(path: Path) -> str:
