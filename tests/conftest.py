@@ -16,6 +16,7 @@ SHARED = Path(os.environ.get("PLAN_KG_SHARED_DATA", ROOT.parent / "shared" / "da
 
 # Tests see the built-in plugins alone unless a test installs one on purpose; files go to a scratch home.
 os.environ["PLAN_KG_PLUGINS"] = ""
+os.environ["PLAN_KG_SERVER"] = ""  # and plan in their own process, whatever plan-kg serve runs beside them
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 # Converted models and embedding caches are shared by the whole session (and by CI runs, where set).
 if "PLAN_KG_CACHE" not in os.environ:
@@ -159,3 +160,48 @@ def write_layout(folder, tasks, programs=None, steps=("walk to kitchen", "open f
         (folder / "programs.json").write_text(json.dumps(programs), encoding="utf-8")
     (folder / "actions.json").write_text(json.dumps(list(steps)), encoding="utf-8")
     return folder
+
+
+def start_serve(*args, env=None, log=None, timeout=900):
+    """``plan-kg serve --port 0 ARGS`` in a child process, as a user starts it; returns (process, its URL) once
+    it prints that it is ready. Its stderr goes to ``log`` (a path). Stop it with ``stop_serve``."""
+    import queue
+    import re
+    import threading
+
+    with open(log or os.devnull, "w") as stderr:  # the child keeps its own copy
+        process = subprocess.Popen([sys.executable, "-m", "plan_kg", "serve", "--port", "0", *map(str, args)],
+                                   stdout=subprocess.PIPE, stderr=stderr, text=True, env={**os.environ, **(env or {})})
+    lines: queue.Queue = queue.Queue()
+
+    def read() -> None:
+        for line in process.stdout:
+            lines.put(line)
+        lines.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
+    try:
+        while True:
+            line = lines.get(timeout=timeout)
+            if line is None:
+                tail = Path(log).read_text(encoding="utf-8")[-3000:] if log else ""
+                raise AssertionError(f"plan-kg serve exited ({process.wait()}) before it was ready: {tail}")
+            found = re.search(r"plan-kg serve: (http://\S+)", line)
+            if found:
+                return process, found.group(1)
+    except BaseException:
+        stop_serve(process)
+        raise
+
+
+def stop_serve(process, sig=None) -> int:
+    """Stop a server that ``start_serve`` started, by its PID: SIGTERM (or ``sig``), SIGKILL if it will not go."""
+    import signal
+
+    if process.poll() is None:
+        process.send_signal(sig or signal.SIGTERM)
+        try:
+            return process.wait(60)
+        except subprocess.TimeoutExpired:
+            process.kill()
+    return process.wait()
