@@ -63,6 +63,9 @@ def plan(
         "--option", "-o", metavar="KEY VALUE", help=OPTION_HELP)] = None,
     explain: bool = typer.Option(False, "--explain", help="Show entities, edges, prompts and each step's match."),
     json_output: bool = typer.Option(False, "--json", help="Print JSON."),
+    server: str = typer.Option(None, envvar="PLAN_KG_SERVER", help="A plan-kg serve to plan on (default: the "
+                               "one on 127.0.0.1:7526, where one runs)."),
+    no_server: bool = typer.Option(False, "--no-server", help="Plan in this process, even where a server runs."),
 ) -> None:
     """Write a step-by-step plan for TASK."""
     from plan_kg import Planner, parsing
@@ -86,24 +89,31 @@ def plan(
         "scene": scene,
     }
     options = backend_options(option)
-    err_console.print("Loading models and the knowledge graph ...")
-    planner = Planner(
-        backend=backend,
-        model=model,
-        translator=translator,
-        translator_model=translator_model,
-        domain=domain,
-        steps_file=steps_file,
-        store=store,
-        store_options={"db": db} if db else None,
-        seed=seed,
-        backend_options=options,
-        preset=preset,
-        **{key: value for key, value in settings.items() if value is not None},
-    )
-    planner.admissible()  # embeds the domain's steps on the first run (cached on disk after), with progress
-    with err_console.status("planning", spinner="dots"):
-        result = planner.plan(task)
+    from plan_kg.serve import client  # a running plan-kg serve plans instead: no model loads here (issue 25)
+
+    result = client.plan_on_server(server, no_server, task, domain=domain, settings=settings, seed=seed,
+                                   preset=preset, local_only={"--backend": backend, "--model": model,
+                                   "--translator": translator, "--translator-model": translator_model,
+                                   "--steps-file": steps_file, "--store": store, "--db": db, "-o": options})
+    if result is None:
+        err_console.print("Loading models and the knowledge graph ...")
+        planner = Planner(
+            backend=backend,
+            model=model,
+            translator=translator,
+            translator_model=translator_model,
+            domain=domain,
+            steps_file=steps_file,
+            store=store,
+            store_options={"db": db} if db else None,
+            seed=seed,
+            backend_options=options,
+            preset=preset,
+            **{key: value for key, value in settings.items() if value is not None},
+        )
+        planner.admissible()  # embeds the domain's steps on the first run (cached on disk after), with progress
+        with err_console.status("planning", spinner="dots"):
+            result = planner.plan(task)
     if json_output:
         print_json(result.to_dict())
         return
