@@ -12,6 +12,7 @@ Whatever ends the run here (Ctrl-C, SIGTERM, an error, a worker that died) termi
 once and leave the workers planning on.
 """
 
+import contextlib
 import multiprocessing
 import signal
 import threading
@@ -34,8 +35,8 @@ def _stop(_signal, _frame):
 def _worker(setup: Callable, args: tuple, work: Callable, channel) -> None:
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # blocked by the parent until now
+    if hasattr(signal, "pthread_sigmask"):  # blocked by the parent until now
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     try:
         state = setup(*args)
         while (item := channel.recv()) is not None:
@@ -92,25 +93,50 @@ def start(jobs: int, setup: Callable, args: tuple, work: Callable) -> dict[Conne
     May be called from any thread; ``stop`` ends them."""
     context = multiprocessing.get_context("spawn")
     started: dict[Connection, BaseProcess] = {}
-    # Started with SIGINT blocked, which they inherit, so a Ctrl-C while a worker is still importing
-    # cannot kill it with a traceback before it has set SIGINT aside; this process gets its own after.
+    # Started with SIGINT and SIGTERM blocked, which they inherit, so that a Ctrl-C while a worker is still
+    # importing cannot kill it with a traceback before it has set SIGINT aside, and a SIGTERM to stop it waits
+    # until its handler is set. This process acts on a signal that came meanwhile once all have started, not
+    # in the middle of starting one (which would leave it failing to read what it was sent, with a traceback);
+    # blocking is not enough here, since a library's own threads (OpenBLAS's) take the signal for it. The
+    # workers already started are stopped whatever ends the start.
     blocked = hasattr(signal, "pthread_sigmask")
-    if blocked:
-        previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        for _ in range(jobs):
-            channel, far_end = context.Pipe()
-            worker = context.Process(target=_worker, args=(setup, args, work, far_end), daemon=True)
-            worker.start()
-            far_end.close()
-            started[channel] = worker
+        with _signals_held():
+            if blocked:
+                previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+            try:
+                for _ in range(jobs):
+                    channel, far_end = context.Pipe()
+                    worker = context.Process(target=_worker, args=(setup, args, work, far_end), daemon=True)
+                    worker.start()
+                    far_end.close()
+                    started[channel] = worker
+            finally:
+                if blocked:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, previous)
     except BaseException:
         stop(started)
         raise
-    finally:
-        if blocked:
-            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
     return started
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM noted rather than acted on inside the block, and acted on as it ends (handlers can be
+    changed in the main thread alone; a signal is acted on there, so another thread needs no holding)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {sig: signal.signal(sig, lambda number, _frame: caught.append(number))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+        for sig in dict.fromkeys(caught):
+            signal.raise_signal(sig)
 
 
 def stop(workers: dict[Connection, BaseProcess]) -> None:

@@ -70,6 +70,17 @@ def gone(pid: int) -> bool:
         return True
 
 
+def all_gone(pids, seconds=20) -> bool:
+    """Whether every process of ``pids`` has ended within ``seconds`` (multiprocessing's resource tracker, a
+    child too, ends once its parent has gone)."""
+    deadline = time.monotonic() + seconds
+    while not all(gone(pid) for pid in pids):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    return True
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "Ctrl-C"])
 def test_a_signal_stops_a_serving_server_and_its_workers(tiny_model, tmp_path, stop):
@@ -90,7 +101,7 @@ def test_a_signal_stops_a_serving_server_and_its_workers(tiny_model, tmp_path, s
     assert code == 0
     text = log.read_text(encoding="utf-8")
     assert text.rstrip().endswith("plan-kg serve: stopped") and "Traceback" not in text
-    assert all(gone(pid) for pid in workers)
+    assert all(gone(pid) for pid in workers)  # the workers, stopped before the server exits
 
 
 @pytest.mark.slow
@@ -109,4 +120,4 @@ def test_sigterm_while_the_models_load_stops_the_workers_too(tiny_model, tmp_pat
         code = stop_serve(process)
     assert code == 0 and process.stdout.read() == ""  # never said it was ready
     assert "Traceback" not in log.read_text(encoding="utf-8")
-    assert all(gone(pid) for pid in workers)
+    assert all_gone(workers)
