@@ -138,8 +138,17 @@ def watch_tv(server):
     return plan
 
 
-def test_plan_gives_what_plan_json_prints_in_a_process_of_its_own(server, watch_tv):
-    local = run_plan_kg("plan", "Watch TV", "--no-server", "--json", "--max-steps", STEPS, timeout=900)
+def default_port(home: Path, port: int) -> None:
+    """Point ``plan``'s default address at ``port`` (``[serve] port``): 7526 itself may be in use here."""
+    home.mkdir(parents=True, exist_ok=True)
+    (home / "config.toml").write_text(f"[serve]\nport = {port}\n", encoding="utf-8")
+
+
+def test_plan_gives_what_plan_json_prints_in_a_process_of_its_own(server, watch_tv, plan_kg_home, monkeypatch):
+    # No server on the default address (nothing listens there): plan plans in its own process, as before.
+    monkeypatch.delenv("PLAN_KG_SERVER")
+    default_port(plan_kg_home, free_port())
+    local = run_plan_kg("plan", "Watch TV", "--json", "--max-steps", STEPS, timeout=900)
     assert local.returncode == 0, local.stderr
     expected = json.loads(local.stdout)
     assert watch_tv["steps"] == expected["steps"] and len(watch_tv["steps"]) == STEPS
@@ -168,7 +177,7 @@ def client(*args, env=None):
     return report, done.stdout, done.stderr
 
 
-def test_plan_uses_a_running_server_and_imports_no_model_library(server, watch_tv):
+def test_plan_uses_a_running_server_and_imports_no_model_library(server, watch_tv, plan_kg_home, monkeypatch):
     token = {"PLAN_KG_SERVE_TOKEN": server.token}
     report, out, err = client("plan", "Watch TV", "--server", server.url, "--json", "--max-steps", STEPS, env=token)
     assert report["code"] == 0, err
@@ -179,6 +188,18 @@ def test_plan_uses_a_running_server_and_imports_no_model_library(server, watch_t
     report, out, err = client("plan", "Watch TV", "--max-steps", STEPS, env={**token, "PLAN_KG_SERVER": server.url})
     assert report["code"] == 0, err
     assert all(step in out for step in watch_tv["steps"]) and "Plan: Watch TV (robothow)" in out
+    # Found on the default address, named by nobody; --no-server still plans here.
+    monkeypatch.delenv("PLAN_KG_SERVER")
+    default_port(plan_kg_home, server.port)
+    report, out, err = client("plan", "Watch TV", "--json", "--max-steps", STEPS, env=token)
+    assert report["code"] == 0 and report["heavy"] == [] and json.loads(out)["steps"] == watch_tv["steps"]
+    assert f"Planning on the server at {server.url} (hf gemma-3-270m)" in err
+    report, _, err = client("plan", "Watch TV", "--domain", "cooking", env=token)
+    assert report["code"] == 1 and error_line(err).startswith(f"Error: the server at {server.url} refused the task: "
+                                                             "unknown domain 'cooking'")
+    report, _, err = client("plan", "Watch TV", "--domain", "cooking", "--no-server", env=token)
+    assert report["code"] == 1 and error_line(err).startswith("Error: unknown domain 'cooking'")  # checked here
+    assert "Planning on the server" not in err
 
 
 def error_line(err):

@@ -134,8 +134,11 @@ def serve(**values: Any) -> None:
 
         Server(uvicorn.Config(app, log_level="warning", access_log=False, lifespan="on",
                               timeout_graceful_shutdown=5)).run(sockets=[sock])
-    except (KeyboardInterrupt, SystemExit):
-        pass  # Ctrl-C or SIGTERM: the normal way to stop a server
+    except KeyboardInterrupt:
+        pass  # Ctrl-C: the normal way to stop a server
+    except SystemExit as stop:  # SIGTERM (0), or uvicorn giving up at its start (its message is above)
+        if stop.code not in (0, None):
+            raise PlanKGError(f"the server could not start (exit code {stop.code})") from None
     finally:
         if pool is not None:
             pool.close()

@@ -110,11 +110,12 @@ log = logging.getLogger("plan_kg.serve")
 def create_app(pool: Pool, config: ServerConfig):
     """The ASGI application: FastAPI's, behind the ``Guard``."""
     quick = Quick(config)
+    # Ready means ready: the store opened and the tagger loaded before the first request, not during it (and a
+    # store that cannot open is the command's one-line error).
+    quick.executor.submit(quick.call, lambda store: library.subgraph(store, "warm up", 1, 1)).result()
 
     @asynccontextmanager
     async def lifespan(app):
-        # Ready means ready: the store opened and the tagger loaded before the first request, not during it.
-        await quick.run(lambda store: library.subgraph(store, "warm up", 1, 1))
         yield
         quick.close()
 
@@ -351,7 +352,7 @@ class Quick:
         self.store = None
         self.pending = 0
 
-    def _call(self, work):
+    def call(self, work):
         if self.store is None:
             self.store = library.open_store(self.config.store, self.config.db)
         return work(self.store)
@@ -361,7 +362,7 @@ class Quick:
             raise HTTPException(503, "too many subgraph and execute requests at once", headers={"Retry-After": "1"})
         self.pending += 1
         try:
-            return await asyncio.wrap_future(self.executor.submit(self._call, work))
+            return await asyncio.wrap_future(self.executor.submit(self.call, work))
         finally:
             self.pending -= 1
 
