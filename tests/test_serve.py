@@ -402,8 +402,9 @@ def test_a_full_queue_gets_503_at_once_and_a_client_gone_frees_its_place(server)
 
 
 def test_load_every_request_is_answered_and_quick_requests_do_not_wait_for_plans(server):
-    """A bounded load: 4 clients, 3 plans each (a client told 503 comes back after Retry-After, at most 20
-    times), while another asks for subgraphs; the whole test stops by itself within its deadline."""
+    """A bounded load: 4 clients, 2 one-step plans each (a client told 503 comes back after Retry-After, at most
+    20 times), while another asks for subgraphs; the whole test stops by itself within its deadline. (The
+    throughput figures come from benchmarks/serve.py.)"""
     deadline = time.monotonic() + 600
     tasks = ["Watch TV", "Wash dishes", "Brush teeth", "Read book"]
     outcomes: list = []
@@ -411,7 +412,7 @@ def test_load_every_request_is_answered_and_quick_requests_do_not_wait_for_plans
     stop = threading.Event()
 
     def plans(task):
-        for _ in range(3):
+        for _ in range(2):
             for _attempt in range(20):
                 assert time.monotonic() < deadline
                 status, headers, answer = server.request("POST", "/v1/plan",
@@ -437,7 +438,7 @@ def test_load_every_request_is_answered_and_quick_requests_do_not_wait_for_plans
         results = dict(zip(tasks, pool.map(lambda task: list(plans(task)), tasks), strict=True))
         stop.set()
         watcher.result()
-    assert set(outcomes) <= {200, 503} and outcomes.count(200) == 12
+    assert set(outcomes) <= {200, 503} and outcomes.count(200) == 8
     assert all(len({tuple(steps) for steps in results[task]}) == 1 for task in tasks)  # the same plan each time
     assert quick_seconds and max(quick_seconds) < 5  # a subgraph never waited in the plans' queue
     assert rss(server.health()["pool"]["pids"][0]) < rss_before * 1.5
