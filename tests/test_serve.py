@@ -377,6 +377,12 @@ def test_no_hostile_task_of_the_shared_set_gets_a_500(server, shared):
     for head in heads:  # Cypher and SQL injections, $ parameters, backslashes, a 10,000-character text
         status, _, answer = server.request("POST", "/v1/subgraph", {"task": head})
         assert status in (200, 400), (head[:40], answer)
+    # Every file of the set as a body, as it is (malformed rows, a cut gzip, Latin-1, CSV): refused, with one line.
+    for path in sorted((shared / "bad-inputs").iterdir()):
+        for endpoint in ("/v1/plan", "/v1/plan/stream", "/v1/subgraph", "/v1/execute"):
+            status, _, answer = server.request("POST", endpoint, path.read_bytes())
+            assert status in (400, 413), (path.name, endpoint, answer)
+            one_line_error(answer, server.token)
     assert server.health()["status"] == "ok"
 
 

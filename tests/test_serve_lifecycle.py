@@ -82,14 +82,14 @@ def all_gone(pids, seconds=20) -> bool:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "Ctrl-C"])
-def test_a_signal_stops_a_serving_server_and_its_workers(tiny_model, tmp_path, stop):
+@pytest.mark.parametrize(("stop", "count"), [(signal.SIGTERM, 2), (signal.SIGINT, 1)], ids=["SIGTERM", "Ctrl-C"])
+def test_a_signal_stops_a_serving_server_and_its_workers(tiny_model, tmp_path, stop, count):
     log = tmp_path / "server.log"
-    process, url = start_serve("--model", tiny_model, "--workers", 2, "--threshold", 0, log=log)
+    process, url = start_serve("--model", tiny_model, "--workers", count, "--threshold", 0, log=log)
     try:
         with urllib.request.urlopen(f"{url}/v1/health", timeout=30) as response:  # loopback: no token wanted
             health = json.loads(response.read())
-        assert health["pool"]["alive"] == 2 and health["model"] == tiny_model
+        assert health["pool"]["alive"] == count and health["model"] == tiny_model
         request = urllib.request.Request(f"{url}/v1/plan", data=json.dumps(
             {"task": "Watch TV", "settings": {"max_steps": 2}}).encode(), headers={"Content-Type": "application/json"})
         with urllib.request.urlopen(request, timeout=300) as response:
