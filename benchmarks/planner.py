@@ -13,10 +13,10 @@ import statistics
 import time
 from pathlib import Path
 
-from plan_kg import Planner
+from plan_kg import get_planner
 from plan_kg.baselines import LLMaPSettings, Pool, llmap
 from plan_kg.datasets import Dataset, format_program
-from plan_kg.planner import STAGE_NAMES
+from plan_kg.stages import STAGE_NAMES
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "robothow"
 # Every stage but the simulator's (these plans run without --execute).
@@ -34,15 +34,15 @@ def main() -> None:
 
     dataset = Dataset("robothow", args.data)
     examples = dataset.tasks()[: args.tasks]
-    planner = Planner(seed=0)
-    planner.admissible()
+    planner = get_planner(seed=0)
     planner.plan("Warm up")  # first-call costs (tagger load, kernels) are not per-plan costs
 
     pool = Pool(dataset.programs(), planner.translator)
     plan_runs = []
+    retrieve = planner.settings.exemplar_retrieval.retrieve
     for example in examples:
-        plan = planner.plan(example.task, programs=pool.nearest(example, planner.settings.retrieve)[::-1])
-        plan_runs.append({**plan.timings, "steps": len(plan.trace["steps"])})
+        plan = planner.plan(example.task, programs=pool.nearest(example, retrieve)[::-1])
+        plan_runs.append({**plan.timings, "steps": len(plan.state.written.records)})
     paper = planner.with_settings(selector="generate", retrieve=0)
     paper_runs = []
     for example in examples[: args.paper_tasks]:

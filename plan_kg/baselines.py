@@ -21,7 +21,7 @@ from plan_kg.errors import PlanKGError
 from plan_kg.generation import GenerationOptions
 from plan_kg.protocols import Admissible
 from plan_kg.retrieval import Pool
-from plan_kg.selection import MAX_NEW_TOKENS, build_prompt
+from plan_kg.selectors import MAX_NEW_TOKENS, build_prompt
 from plan_kg.steps import write_plan
 
 
@@ -44,7 +44,7 @@ class LLMaPSettings:
 
 def vanilla(example: Example, backend, admissible: Admissible, *, done="Done", seed=0, **limits) -> dict:
     written = write_plan(example.task, backend, admissible, [], exemplar=None, done=done, seed=seed, **limits)
-    return {"steps": written.steps, "trace": {"steps": written.trace, "stop_reason": written.stop_reason}}
+    return {"steps": written.steps, "trace": {"steps": written.trace(), "stop_reason": written.stop_reason}}
 
 
 def chain_prompt(exemplars: list[ChainExemplar]) -> str:
@@ -60,7 +60,7 @@ def chain(example: Example, backend, admissible, exemplars: list[ChainExemplar],
           **limits) -> dict:
     written = write_plan(example.task, backend, admissible, [], exemplar=chain_prompt(exemplars), done=done,
                          seed=seed, **limits)
-    return {"steps": written.steps, "trace": {"exemplars": [e.task for e in exemplars], "steps": written.trace,
+    return {"steps": written.steps, "trace": {"exemplars": [e.task for e in exemplars], "steps": written.trace(),
                                               "stop_reason": written.stop_reason}}
 
 

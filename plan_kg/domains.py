@@ -82,14 +82,19 @@ def read_steps(path: str | Path) -> list[str]:
     return steps
 
 
-def robothow(steps_file=None) -> Domain:
+# A domain factory is ``factory(steps_file=None, steps=None)``: ``steps`` (a dataset's own) replace the file's.
+
+
+def robothow(steps_file=None, steps=None) -> Domain:
     # The package's data files are real files (package-data; no zip install), so a Path reads them.
     source = steps_file or Path(str(files("plan_kg") / "data" / "robothow-actions.json"))
     programs = read_programs(Path(str(files("plan_kg") / "data" / "robothow-programs.json.gz")))
-    return Domain("robothow", tuple(read_steps(source)), programs=programs, rooms=ROBOTHOW_ROOMS)
+    return Domain("robothow", tuple(steps or read_steps(source)), programs=programs, rooms=ROBOTHOW_ROOMS)
 
 
-def wikihow(steps_file=None) -> Domain:
+def wikihow(steps_file=None, steps=None) -> Domain:
+    if steps:  # a dataset's own steps; its pool comes with the dataset too
+        return Domain("wikihow", tuple(steps), WIKIHOW_EXEMPLAR, distinct_steps=True)
     steps_file = config.setting("domains", "wikihow_steps", steps_file)
     if steps_file is None:
         raise PlanKGError(
@@ -103,7 +108,7 @@ def wikihow(steps_file=None) -> Domain:
     return Domain("wikihow", tuple(read_steps(steps_file)), WIKIHOW_EXEMPLAR, programs=programs, distinct_steps=True)
 
 
-def open_domain(steps_file=None) -> Domain:
+def open_domain(steps_file=None, steps=None) -> Domain:
     return Domain("open", None)
 
 

@@ -39,12 +39,13 @@ class Options:
     model: str | None = None
     jobs: int = 1  # worker processes planning at once (see plan_kg.workers)
     backend_options: dict = field(default_factory=dict)  # the backend's own (plan_kg.plugins.backend_options)
+    settings: dict = field(default_factory=dict)  # the planner's settings (-o), under every plan planner
 
 
 def planner_names(options: Options) -> list[str]:
     """The planners to run: those asked for, with PLAN first where ablations are asked for, each
     ablation ``a`` as the planner ``plan-a`` right after it."""
-    from plan_kg.planner import ABLATIONS
+    from plan_kg.settings import ABLATIONS
 
     for name in options.planners:
         plugins.planner(name)  # an unknown name is an error that lists the planners
@@ -96,19 +97,15 @@ class EvaluationContext:
         return self._pool
 
     def plan_planner(self):
-        """The PLAN planner (a ``plan_kg.Planner``) on the dataset's domain, built once."""
-        from plan_kg import Planner
+        """The PLAN planner (a ``plan_kg.Planner``) on the dataset's domain and admissible steps, built once."""
+        from plan_kg.domains import Domain
 
         if self._planner is None:
-            steps_file = next((self.dataset.data_dir / name for name in ("actions.json", "steps.json")
-                               if (self.dataset.data_dir / name).exists()), None)
-            if steps_file is None:
-                raise PlanKGError(f"dataset folder {self.dataset.data_dir} has no actions.json or steps.json")
-            domain = self.dataset.name if plugins.registered("domains", self.dataset.name) else str(steps_file)
-            self._planner = Planner(backend=self.options.backend, model=self.options.model, domain=domain,
-                                    steps_file=str(steps_file), seed=self.options.seed,
-                                    backend_options=self.options.backend_options)
-            self._planner.admissible()  # embeds the steps once (cached on disk)
+            name, steps = self.dataset.name, tuple(self.dataset.admissible_steps())
+            domain = plugins.domain(name, steps=steps) if plugins.registered("domains", name) else Domain(name, steps)
+            self._planner = plugins.get_planner(backend=self.options.backend, model=self.options.model,
+                                                domain=domain, seed=self.options.seed,
+                                                backend_options=self.options.backend_options, **self.options.settings)
         return self._planner
 
     def nearest(self, example: Example) -> Example | None:
@@ -162,8 +159,13 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
     """Run every planner on every task not yet finished in ``options.out``; return the summary."""
     dataset = plugins.dataset(options.dataset, options.data_dir)
     names = planner_names(options)
-    if options.backend_options:  # a misspelt option fails before any work
+    # A misspelt option or setting fails before any work.
+    if options.backend_options:
         plugins.backend_options(options.backend, options.backend_options)
+    if options.settings:
+        from plan_kg.settings import Settings
+
+        Settings.resolve(plugins.step_selectors(), **options.settings)
     metrics = {name: plugins.metric(name) for name in options.metrics}
     examples = select_tasks(dataset, options.setting, options.seed, options.constructed)[: options.limit]
     out = Path(options.out)
@@ -171,8 +173,11 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
     meta = {"dataset": options.dataset, "data_dir": str(dataset.data_dir), "setting": options.setting,
             "seed": options.seed, "constructed": options.constructed, "backend": options.backend,
             "model": options.model}
-    if options.backend_options:  # only where given, so that a run from before options existed resumes
+    # Only where given, so that a run from before these options existed resumes.
+    if options.backend_options:
         meta["backend_options"] = options.backend_options
+    if options.settings:
+        meta["settings"] = options.settings
     _check_run(out, meta)
     path = out / "plans.jsonl"
     records = _read_records(path)

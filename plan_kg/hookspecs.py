@@ -37,7 +37,7 @@ def register_stores(register: Register) -> None:
 
 @hookspec
 def register_domains(register: Register) -> None:
-    """Register admissible-step domains: ``register(name, factory)``; ``factory(**options)`` returns a Domain."""
+    """Register domains: ``register(name, factory)``; ``factory(steps_file=None, steps=None)`` returns a Domain."""
 
 
 @hookspec
@@ -57,7 +57,7 @@ def register_scenes(register: Register) -> None:
 
 @hookspec
 def register_step_selectors(register: Register) -> None:
-    """Register step selectors: ``register(name, factory)``; ``factory(**settings)`` returns a StepSelector."""
+    """Register step selectors: ``register(name, factory)``; ``factory(options)`` returns a StepSelector."""
 
 
 @hookspec

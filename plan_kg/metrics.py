@@ -137,7 +137,7 @@ def wmd_paper_compat(predictions: list[list[str]], references: list[list[str]]) 
 
 def paper_text(task: str, steps: list[str]) -> str:
     """The string PLAN's released code scores: "Task: X. Step 1: A.Step 2: B." (steps as displayed)."""
-    from plan_kg.selection import display
+    from plan_kg.selectors import display
 
     return f"Task: {task}. " + "".join(f"Step {i}: {display(step)}." for i, step in enumerate(steps, 1))
 

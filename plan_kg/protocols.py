@@ -7,6 +7,7 @@ checker, not at run time. ``plan_kg.plugins`` is the one place that turns a name
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -18,19 +19,21 @@ if TYPE_CHECKING:
 
     from plan_kg.datasets import ChainExemplar, Example
     from plan_kg.kg.edges import Edge
-    from plan_kg.selection import Choice, StepContext
-    from plan_kg.translate import Match
 
 __all__ = [
     "Admissible",
     "Backend",
+    "Choice",
     "Dataset",
     "GraphStore",
+    "Match",
     "Metric",
     "PlannerFactory",
     "RelationOperator",
     "SceneFactory",
+    "Scored",
     "ScoringBackend",
+    "StepContext",
     "StepSelector",
     "Translator",
 ]
@@ -43,6 +46,14 @@ class ScoringBackend(Backend, Protocol):
 
     def score(self, prompt: str, continuations: Sequence[str], vocabulary: Any = None,
               first_only: bool = False) -> list[list[float]]: ...
+
+
+@dataclass(frozen=True)
+class Match:
+    """A text's admissible step and their cosine."""
+
+    step: str
+    score: float
 
 
 class Translator(Protocol):
@@ -65,8 +76,38 @@ class Admissible(Protocol):
     def nearest(self, text: str, k: int) -> list[Match]: ...
 
 
+@dataclass
+class StepContext:
+    """What a selector knows about the plan being written; ``programs`` are retrieved, most similar last."""
+
+    task: str
+    backend: Backend
+    admissible: Admissible | None
+    knowledge: list[str]
+    exemplar: str | None = None
+    programs: list = field(default_factory=list)  # plan_kg.datasets.Example
+    done: str = "Done"
+    threshold: float = 0.7
+    seed: int | None = 0
+    memo: dict = field(default_factory=dict)  # a selector's per-plan state (its shortlist)
+
+
+@dataclass(frozen=True)
+class Scored:
+    step: str
+    score: float
+    parts: dict  # what the score is made of, for --explain
+
+
+@dataclass
+class Choice:
+    ranked: list[Scored]  # best first; empty when the selector stops the plan
+    generated: str | None = None  # the model's own line, where the selector wrote one
+    stop: str | None = None  # why the plan ends here, when it does
+
+
 class StepSelector(Protocol):
-    """How the step loop picks each next step (see ``plan_kg.selection``)."""
+    """How the step loop picks each next step (see ``plan_kg.selectors``)."""
 
     def choose(self, context: StepContext, steps: list[str]) -> Choice: ...
 

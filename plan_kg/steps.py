@@ -1,7 +1,7 @@
 """Stages 3 to 5: aggregate the prompt, choose the next step, stop.
 
 The prompt at step i is [exemplar; task; knowledge hints; steps so far]. A step selector
-(``plan_kg.selection``) ranks admissible steps for the next line; the best one that the caller accepts goes
+(``plan_kg.selectors``) ranks admissible steps for the next line; the best one that the caller accepts goes
 back into the prompt, so the model continues from what the domain can do. The loop stops at ``max_steps``,
 when the selector says so (its best match below the threshold, nothing written, the target length), when
 the domain's final step ("Done") is chosen, or when the plan starts to go round in a loop: the new step
@@ -14,12 +14,12 @@ step already in the plan ends it.
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from plan_kg.protocols import Admissible, Backend, StepSelector
-from plan_kg.selection import GenerateSelector, StepContext, build_prompt
+from plan_kg.selectors import GenerateSelector, StepContext, build_prompt
 
-__all__ = ["StepLoopResult", "build_prompt", "repeated_block", "write_plan"]
+__all__ = ["StepLoopResult", "StepRecord", "build_prompt", "repeated_block", "write_plan"]
 
 SHORTLIST_SHOWN = 8  # candidates kept in each step's trace
 
@@ -39,11 +39,25 @@ def goes_round(steps: list[str], step: str) -> bool:
 
 
 @dataclass
+class StepRecord:
+    """One turn of the loop: the model's own line (where the selector wrote one), the step taken, its score, and
+    the best candidates with the parts of their scores."""
+
+    generated: str | None
+    step: str | None
+    score: float | None
+    candidates: list[dict]
+
+
+@dataclass
 class StepLoopResult:
-    steps: list[str]
-    trace: list[dict]
-    stop_reason: str
-    timings: dict = field(default_factory=lambda: {"selection": 0.0})
+    steps: list[str] = field(default_factory=list)
+    records: list[StepRecord] = field(default_factory=list)
+    stop_reason: str = "max_steps"
+    seconds: float = 0.0  # in the selector (the model), not in ``accept``
+
+    def trace(self) -> list[dict]:
+        return [asdict(record) for record in self.records]
 
 
 def write_plan(
@@ -62,26 +76,26 @@ def write_plan(
     accept: Callable[[str, list[str]], bool] | None = None,
     skip_loops: bool = False,
     distinct: bool = False,
+    on_step: Callable[[StepLoopResult], None] | None = None,
 ) -> StepLoopResult:
     """Write a plan step by step; ``admissible=None`` keeps the generated text (an open domain).
 
     ``selector`` defaults to the paper's (generate and translate). ``accept(step, steps)`` may refuse a
     ranked step (an executor that cannot carry it out); the next one is taken, and the plan stops when the
     selector's whole ranking is refused. ``skip_loops``: a ranked step that would go round is passed over.
-    ``distinct``: the chosen step, if already in the plan, ends it.
+    ``distinct``: the chosen step, if already in the plan, ends it. ``on_step(written)`` is told of each step taken.
     """
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed)
-    written = StepLoopResult([], [], "max_steps")
+    written = StepLoopResult()
     while len(written.steps) < max_steps:
         started = time.perf_counter()
         choice = selector.choose(context, written.steps)
-        written.timings["selection"] += time.perf_counter() - started
+        written.seconds += time.perf_counter() - started
         best = choice.ranked[0] if choice.ranked else None
         shown = [{"step": c.step, "score": c.score, **c.parts} for c in choice.ranked[:SHORTLIST_SHOWN]]
-        record = {"generated": choice.generated, "step": best.step if best else None,
-                  "score": best.score if best else None, "candidates": shown}
-        written.trace.append(record)
+        record = StepRecord(choice.generated, best.step if best else None, best.score if best else None, shown)
+        written.records.append(record)
         if choice.stop or best is None:
             written.stop_reason = choice.stop or "empty"
             break
@@ -92,13 +106,13 @@ def write_plan(
                 written.stop_reason = "repeat"
                 break
             best = ranked[0]
-            record.update(step=best.step, score=best.score)
+            record.step, record.score = best.step, best.score
         if accept is not None:
             best = next((c for c in ranked if accept(c.step, written.steps)), None)
             if best is None:
                 written.stop_reason = "refused"
                 break
-            record.update(step=best.step, score=best.score)
+            record.step, record.score = best.step, best.score
         step = best.step
         if step.lower() == done.lower() or (choice.generated or "").lower() == done.lower():
             written.stop_reason = "done"
@@ -110,4 +124,6 @@ def write_plan(
             written.stop_reason = "repeat"
             break
         written.steps.append(step)
+        if on_step is not None:
+            on_step(written)
     return written

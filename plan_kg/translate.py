@@ -8,13 +8,12 @@ import hashlib
 import json
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from plan_kg import config
-from plan_kg.protocols import Translator
+from plan_kg.protocols import Match, Translator
 
 # Embeddings shipped with the package, named as in the cache (see embeddings_name).
 PACKAGED_EMBEDDINGS = Path(__file__).parent / "data" / "embeddings"
@@ -135,12 +134,6 @@ def _read_json(path: Path):
 def cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cosine similarities of the rows of ``a`` with the rows of ``b`` (both L2-normalized)."""
     return a @ b.T
-
-
-@dataclass(frozen=True)
-class Match:
-    step: str
-    score: float
 
 
 def embeddings_name(steps: Sequence[str], model_id: str) -> str:

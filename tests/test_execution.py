@@ -131,7 +131,8 @@ def test_a_plugin_scene_runs_plans():
     plugins.register_plugin(TinyScene(), name="tiny-scene")
     try:
         assert "tiny-kitchen" in plugins.names("scenes")
-        result = execute(["walk to kitchen", "find cup", "grab cup"], prepare(scene="tiny-kitchen"))
+        environment = prepare(scene="tiny-kitchen", scenes=plugins.scene)
+        result = execute(["walk to kitchen", "find cup", "grab cup"], environment)
         assert result.executable, result.to_dict()
         assert result.steps[2].line == "[GRAB] <cup> (3)"  # a cup is a mug in VirtualHome's equivalences
     finally:
@@ -223,9 +224,9 @@ def test_the_step_checker_accepts_what_executes_and_records_what_it_refused():
 
 
 def test_planning_with_the_simulator_keeps_only_steps_that_run():
-    from plan_kg import Planner
+    from plan_kg import get_planner
 
-    plan = Planner(seed=0, max_steps=6, execute=True).plan("Watch TV")
+    plan = get_planner(seed=0, max_steps=6, execute=True).plan("Watch TV")
     records = plan.trace["execution"]
     assert plan.steps and [r["step"] for r in records[: len(plan.steps)]] == plan.steps
     assert all(r["status"] == "executed" and r["line"] for r in records[: len(plan.steps)])
@@ -240,7 +241,11 @@ def test_plan_command_shows_the_simulator(cli):
     code, out, err = cli("plan", "Watch TV", "--max-steps", "3", "--execute", "--json")
     assert code == 0, err
     result = json.loads(out)
-    assert len(result["trace"]["execution"]) >= len(result["steps"]) >= 1
+    # Each step of the plan ran in the scene, in order, as the script line the record names.
+    records = result["trace"]["execution"]
+    assert result["steps"] and [r["step"] for r in records[: len(result["steps"])]] == result["steps"]
+    assert all(r["status"] == "executed" and r["line"].startswith("[") for r in records[: len(result["steps"])])
+    assert execute(result["steps"], prepare()).executable
     code, out, _ = cli("plan", "Watch TV", "--max-steps", "3", "--execute")
     assert code == 0 and "each step run in TrimmedTestScene1" in out and "simulator" in out
     assert any(f"[{action}]" in out for action in ("WALK", "RUN", "FIND", "TURNTO", "SWITCHON"))

@@ -13,7 +13,7 @@ from plan_kg.errors import PlanKGError
 from plan_kg.generation import Candidate
 from plan_kg.hookspecs import hookimpl
 from plan_kg.kg.edges import Edge
-from plan_kg.selection import Choice, Scored
+from plan_kg.selectors import Choice, Scored
 from plan_kg.steps import write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import AdmissibleSteps
@@ -190,12 +190,26 @@ def test_hook_register_scenes(register):
 
 
 def test_hook_register_step_selectors(register):
+    from dataclasses import dataclass
+
+    from plan_kg.datasets import Example
+    from plan_kg.options import Options, option
+    from plan_kg.settings import Settings
+
+    @dataclass(frozen=True)
+    class FirstOptions(Options):
+        skip: int = option(0, "Program steps to pass over first.")
+
     class FirstProgramStep:
-        def __init__(self, **settings):
-            self.settings = settings
+        """A selector with an option of its own: the first program step it has not used, after ``skip``."""
+
+        options = FirstOptions
+
+        def __init__(self, options: FirstOptions):
+            self.skip = options.skip
 
         def choose(self, context, steps):
-            left = [s for p in context.programs for s in p.steps if s not in steps] or [context.done]
+            left = [s for p in context.programs for s in p.steps if s not in steps][self.skip:] or [context.done]
             return Choice([Scored(left[0], 1.0, {"source": "program"})])
 
     class Plugin:
@@ -204,13 +218,14 @@ def test_hook_register_step_selectors(register):
             register("first", FirstProgramStep)
 
     register(Plugin())
-    selector = plugins.step_selector("first", max_steps=4)
-    assert selector.settings == {"max_steps": 4}
-    from plan_kg.datasets import Example
-
+    assert plugins.step_selectors()["first"] is FirstProgramStep
+    # Its option comes from the planner's settings like any other (-o skip 1 gives the string "1").
+    settings = Settings.resolve(plugins.step_selectors(), selector="first", skip="1")
+    assert settings.selector == FirstOptions(skip=1) and settings.flat()["skip"] == 1
+    assert ("selector first", "skip", 0) in [(d.owner, d.name, d.default) for d in plugins.declared_options()]
     written = write_plan("Cook", Script(), None, [], programs=[Example("p", "Cook", ["walk to kitchen", "cook"])],
-                         selector=selector, max_steps=4)
-    assert written.steps == ["walk to kitchen", "cook"] and written.stop_reason == "done"
+                         selector=FirstProgramStep(settings.selector), max_steps=4)
+    assert written.steps == ["cook"] and written.stop_reason == "done"
 
 
 def test_hook_register_commands(register, cli):

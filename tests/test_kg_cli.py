@@ -9,8 +9,10 @@ from pathlib import Path
 import pytest
 from conftest import DATA
 
+from plan_kg.errors import PlanKGError
 from plan_kg.kg.conceptnet import LINGUISTIC_RELATIONS, ConceptNetReader
 from plan_kg.knowledge import HOUSEHOLD_RELATIONS
+from plan_kg.parsing import normalize_task
 
 SAMPLE = DATA / "conceptnet" / "assertions-sample.csv"
 HOUSEHOLD = DATA / "conceptnet" / "cn100k-household.tsv"
@@ -128,6 +130,9 @@ def test_default_store_is_the_starter_graph_until_an_import(cli, plan_kg_home):
     assert result["entities"][0] == "watch tv" and result["concepts"]["watch tv"] == "watch tv"
     assert [e["hop"] for e in result["edges"]][:3] == [1, 1, 1] and {e["hop"] for e in result["edges"]} == {1, 2}
     assert all(e["relation"] in HOUSEHOLD_RELATIONS for e in result["edges"])
+    # What the planner keeps of it: --top-k edges after adaption, each over the edge threshold.
+    kept = [e for e in result["edges"] if e["kept"]]
+    assert len(kept) == result["kept"] == 3 and all(e["adapted"] >= 0.6 and e["cosine"] >= 0.4 for e in kept)
     assert (plan_kg_home / "conceptnet.sqlite").exists()
     # The first import replaces the starter graph instead of mixing with it.
     cli("import", "conceptnet", BAD / "malformed-rows.csv")
@@ -143,10 +148,12 @@ def test_subgraph_of_awkward_tasks_never_tracebacks(cli):
         task = item["task"] if isinstance(item, dict) else item
         code, out, err = cli("subgraph", task, "--json")
         assert "Traceback" not in err
-        if code == 0:
-            assert json.loads(out)["task"] == task
+        try:
+            normalized = normalize_task(task)
+        except PlanKGError as error:  # refused before the store opens, with the planner's own words
+            assert (code, err) == (1, f"Error: {error}\n")
         else:
-            assert code == 1 and err.startswith("Error: ") and err.count("\n") == 1
+            assert code == 0 and json.loads(out)["task"] == normalized
 
 
 class _RangeHandler(http.server.SimpleHTTPRequestHandler):

@@ -2,12 +2,17 @@
 Gemma 3 270M, through the Python API and ``plan-kg plan``."""
 
 import json
+import statistics
 
 import pytest
 from conftest import DATA, run_plan_kg
 
-from plan_kg import Planner, plugins
+from plan_kg import get_planner, plugins
+from plan_kg.parsing import normalize_task
+from plan_kg.stages import STAGE_NAMES
 from plan_kg.steps import goes_round
+
+pytestmark = pytest.mark.slow  # the packaged Gemma 3 270M plans every task here
 
 BAD_TASKS = json.loads((DATA / "bad-inputs" / "tasks.json").read_text(encoding="utf-8"))
 ROBOTHOW = set(plugins.domain("robothow").steps)
@@ -15,71 +20,68 @@ ROBOTHOW = set(plugins.domain("robothow").steps)
 
 @pytest.fixture(scope="module")
 def planner():
-    return Planner(seed=0)
+    return get_planner(seed=0)
 
 
 def test_watch_tv_plan_is_admissible_and_grounded(planner):
     plan = planner.plan("Watch TV")
-    assert 1 <= len(plan.steps) <= 20
-    assert all(step in ROBOTHOW for step in plan.steps)
-    trace = plan.trace
-    assert trace["seeds"] == ["watch tv", "tv"]
-    assert trace["edges"] and all(e["cosine"] >= 0.4 and e["adapted"] >= 0.6 for e in trace["edges"])
-    assert trace["procedural_prompt"] and all(s in ROBOTHOW for s in trace["admissible_prompt"])
-    assert any("tv" in s or "television" in s for s in trace["admissible_prompt"])
-    assert trace["stop_reason"] in {"max_steps", "done", "repeat", "length"}
+    state = plan.state
+    assert plan.steps and all(step in ROBOTHOW for step in plan.steps)
+    assert state.seeds == ["watch tv", "tv"]
+    assert state.edges and all(a.cosine >= 0.4 and a.adapted >= 0.6 for a in state.edges)
+    assert state.procedural and all(s in ROBOTHOW for s in state.hints)
+    assert any("tv" in s or "television" in s for s in state.hints)
+    # The model's plan ended for the reason the trace gives: at the retrieved programs' median length, on
+    # "Done", or at the step limit.
+    written = state.written
+    lengths = [len(program.steps) for program in state.programs]
+    ends = {"length": len(written.steps) == round(statistics.median(lengths)),
+            "done": written.records[-1].step == "Done", "max_steps": len(written.steps) == 20}
+    assert ends[written.stop_reason], (written.stop_reason, len(written.steps), lengths)
     # The default selector chose every step among a shortlist it shows, best first; a better one was passed
     # over only because it would have gone round a loop.
-    written = trace["consensus"]["model_steps"]
-    for i, record in enumerate(trace["steps"][: len(written)]):
-        scores = [c["score"] for c in record["candidates"]]
-        ranked = [c["step"] for c in record["candidates"]]
-        assert record["step"] == written[i] and scores == sorted(scores, reverse=True)
-        assert all(goes_round(written[:i], step) for step in ranked[: ranked.index(record["step"])])
-    assert trace["exemplars"] and len(trace["exemplars"]) == 3
-    assert set(plan.timings) >= {
-        "parsing",
-        "retrieval",
-        "adaption",
-        "knowledge_translation",
-        "exemplar_retrieval",
-        "selection",
-        "total",
-    }
+    assert state.consensus.model_steps == written.steps
+    for i, record in enumerate(written.records[: len(written.steps)]):
+        scores = [c["score"] for c in record.candidates]
+        ranked = [c["step"] for c in record.candidates]
+        assert record.step == written.steps[i] and scores == sorted(scores, reverse=True)
+        assert all(goes_round(written.steps[:i], step) for step in ranked[: ranked.index(record.step)])
+    assert len(state.programs) == 3
+    assert list(plan.timings) == [*STAGE_NAMES, "total"]
 
 
 def test_watch_tv_walks_to_the_living_room_and_switches_on_the_tv(planner):
     # The graph places a tv in the living room (the retrieved programs open in the home office) and its
     # prerequisites switch it on.
     plan = planner.plan("Watch TV")
-    assert plan.steps[0] == "walk to living_room" and plan.trace["room"] == "living_room"
+    assert plan.steps[0] == "walk to living_room" and plan.state.room == "living_room"
     assert {"switch on tv", "switch on television"} & set(plan.steps)
 
 
-def test_greedy_plan_is_the_same_whatever_the_seed():
+def test_greedy_plan_is_the_same_whatever_the_seed(planner):
     # As --seed's help says: PLAN decodes greedily, so the seed (sent with each request) changes nothing.
-    planner = Planner(seed=3, max_steps=4)
-    first = planner.plan("Make coffee").steps
-    assert planner.plan("Make coffee").steps == first
-    planner.seed = 11
-    assert first and planner.plan("Make coffee").steps == first
+    short = planner.with_settings(max_steps=4)
+    first = short.plan("Make coffee").steps
+    assert short.plan("Make coffee").steps == first
+    short.seed = 11
+    assert first and short.plan("Make coffee").steps == first
 
 
-def test_ablations_change_what_the_prompt_holds():
-    base = Planner(max_steps=1).plan("Read book").trace
-    no_adaption = Planner(max_steps=1, adaption=False).plan("Read book").trace
-    assert all(e["cosine"] is None for e in no_adaption["edges"])
-    no_symbolic = Planner(max_steps=1, symbolic=False).plan("Read book").trace
-    assert no_symbolic["procedural_prompt"] == list(dict.fromkeys(e["tail"] for e in no_symbolic["edges"]))
-    raw = Planner(max_steps=1, knowledge_translation=False).plan("Read book").trace
-    assert raw["admissible_prompt"] == raw["procedural_prompt"] == base["procedural_prompt"]
-    assert base["admissible_prompt"] != base["procedural_prompt"]
+def test_ablations_change_what_the_prompt_holds(planner):
+    base = planner.with_settings(max_steps=1).run("Read book", until="knowledge_translation")
+    no_adaption = planner.with_settings(adaption=False).run("Read book", until="knowledge_translation")
+    assert no_adaption.edges and all(a.cosine is None for a in no_adaption.edges)
+    no_symbolic = planner.with_settings(symbolic=False).run("Read book", until="knowledge_translation")
+    assert no_symbolic.procedural == list(dict.fromkeys(a.edge.tail for a in no_symbolic.edges))
+    raw = planner.with_settings(knowledge_translation=False).run("Read book", until="knowledge_translation")
+    assert raw.hints == raw.procedural == base.procedural
+    assert base.hints != base.procedural
 
 
 def test_task_with_no_known_concept_plans_with_the_lm_alone(planner):
-    plan = Planner(max_steps=2).plan("asdkjh qwpoeiru zmxncb")
-    assert plan.trace["seeds"] == [] and plan.trace["edges"] == []
-    assert plan.trace["notes"] == ["no known concept in the task: planned with the language model alone"]
+    plan = planner.with_settings(max_steps=2).plan("asdkjh qwpoeiru zmxncb")
+    assert plan.state.seeds == [] and plan.state.edges == [] and plan.steps
+    assert plan.state.notes == ["no known concept in the task: planned with the language model alone"]
 
 
 def test_plan_command_json(cli):
@@ -107,18 +109,27 @@ def test_open_domain_and_steps_file_domain(cli, tmp_path):
     assert code == 0
     assert set(json.loads(out)["steps"]) <= {"walk to living room", "switch on tv", "sit on sofa"}
     code, out, _ = cli("plan", "Watch TV", "--domain", "open", "--max-steps", "2", "--json")
-    assert code == 0 and json.loads(out)["domain"] == "open"
+    result = json.loads(out)
+    # The open domain keeps the model's own words: no step is translated, so no candidate has a cosine.
+    assert code == 0 and result["domain"] == "open" and result["steps"]
+    assert all(set(record["candidates"][0]) == {"step", "score", "logprob"} for record in result["trace"]["steps"])
 
 
-@pytest.mark.parametrize("task", BAD_TASKS, ids=range(len(BAD_TASKS)))
-def test_bad_tasks_plan_or_fail_with_one_line(cli, task):
-    code, out, err = cli("plan", task, "--max-steps", "1", "--json")
-    if code == 0:
-        assert set(json.loads(out)["steps"]) <= ROBOTHOW
+# The bad tasks a user might type that are refused before any model loads, with why; every other one plans.
+REFUSED = {0: "the task is empty", 1: "the task is empty", 2: "the task is empty",
+           3: "the task is 10000 characters long; the most is 500", 5: "has no words"}
+
+
+@pytest.mark.parametrize("index", range(len(BAD_TASKS)))
+def test_bad_tasks_plan_or_fail_with_one_line(cli, index):
+    code, out, err = cli("plan", BAD_TASKS[index], "--max-steps", "1", "--json")
+    if index in REFUSED:
+        assert code == 1 and "Traceback" not in err
+        assert err.splitlines() == [err.splitlines()[0]] and REFUSED[index] in err and err.startswith("Error: ")
     else:
-        assert code == 1
-        lines = [line for line in err.splitlines() if line.startswith("Error:")]
-        assert len(lines) == 1 and "Traceback" not in err
+        plan = json.loads(out)
+        assert code == 0, err
+        assert plan["task"] == normalize_task(BAD_TASKS[index]) and plan["steps"] and set(plan["steps"]) <= ROBOTHOW
 
 
 @pytest.mark.parametrize(

@@ -3,7 +3,6 @@
 import json
 import shutil
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,7 +24,7 @@ from plan_kg.knowledge import (
     select,
     task_room,
 )
-from plan_kg.planner import opening_in
+from plan_kg.stages.exemplar_retrieval import opening_in
 from plan_kg.steps import build_prompt, repeated_block, write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import AdmissibleSteps
@@ -189,7 +188,7 @@ def test_steps_are_translated_and_fed_back_until_done(admissible):
     last = backend.prompts[-1]
     assert last.startswith("Task: X\nStep 1: y\n\nTask: Watch TV\nHints: find television\n")
     assert last.endswith("Step 1: walk to living_room\nStep 2: switch on television\nStep 3:")
-    assert [round(s["score"], 1) >= 0.7 for s in written.trace[:2]] == [True, True]
+    assert [round(s["score"], 1) >= 0.7 for s in written.trace()[:2]] == [True, True]
 
 
 def test_loop_stops_below_threshold_on_repeat_empty_and_at_max(admissible):
@@ -444,22 +443,43 @@ def test_the_task_room_is_the_one_its_locations_name_most():
 
 
 def test_the_paper_preset_and_its_overrides():
-    from plan_kg.planner import Settings
+    from plan_kg.settings import Settings
 
-    paper = Settings.resolve("paper")
-    assert (paper.selector, paper.retrieve, paper.domain_hints) == ("generate", 0, False)
-    assert Settings.resolve("paper", retrieve=2).retrieve == 2  # a given option wins over the preset
-    default = Settings.resolve()
-    assert (default.selector, default.retrieve, default.knowledge) == ("score", 3, True)
+    selectors = plugins.step_selectors()
+    paper = Settings.resolve(selectors, "paper")
+    assert (paper.selection.selector, paper.exemplar_retrieval.retrieve, paper.adaption.domain_hints) == \
+        ("generate", 0, False)
+    assert paper.selector.to_dict() == {}  # the generate selector has no options of its own
+    assert Settings.resolve(selectors, "paper", retrieve=2).exemplar_retrieval.retrieve == 2  # given wins
+    default = Settings.resolve(selectors)
+    assert (default.selection.selector, default.exemplar_retrieval.retrieve, default.subgraph.knowledge) == \
+        ("score", 3, True)
+    assert default.selector.to_dict() == {"width": 8, "repeat_penalty": 1.0, "hint_bonus": 1.0, "length_stop": True,
+                                          "hints_in_prompt": False}
     with pytest.raises(PlanKGError, match="unknown preset 'gpt'; choose from: paper"):
-        Settings.resolve("gpt")
+        Settings.resolve(selectors, "gpt")
     with pytest.raises(PlanKGError, match="unknown retrieve_by 'steps'; choose from: task, program"):
-        Settings.resolve(retrieve_by="steps")
+        Settings.resolve(selectors, retrieve_by="steps")
 
 
-def test_every_ablation_is_named_in_the_evaluate_help():
-    from plan_kg.cli import evaluate
-    from plan_kg.planner import ABLATIONS
+def test_settings_come_from_the_caller_then_the_config_then_the_declaration(plan_kg_home):
+    from plan_kg.settings import Settings
 
-    source = Path(evaluate.__file__).read_text(encoding="utf-8")
-    assert all(name in source for name in ABLATIONS)
+    selectors = plugins.step_selectors()
+    plan_kg_home.mkdir(parents=True, exist_ok=True)
+    (plan_kg_home / "config.toml").write_text("[plan]\ntop_k = 4\nwidth = 6\nmodel = 'x'\n", encoding="utf-8")
+    settings = Settings.resolve(selectors, hops="2")  # -o gives strings: read as the declared type
+    assert (settings.subgraph.hops, settings.adaption.top_k, settings.selector.width) == (2, 4, 6)
+    assert Settings.resolve(selectors, top_k=7).adaption.top_k == 7
+    with pytest.raises(PlanKGError, match="unknown planner setting 'widht'; the settings: "):
+        Settings.resolve(selectors, widht=4)
+    with pytest.raises(PlanKGError, match="stage 'subgraph' option 'hops' must be int, got 'two'"):
+        Settings.resolve(selectors, hops="two")
+    with pytest.raises(PlanKGError, match="unknown step selector 'best'; choose from: generate, score"):
+        Settings.resolve(selectors, selector="best")
+    # A change of selector starts its options afresh; the stages' settings stay.
+    changed = settings.changed(selectors, selector="generate")
+    assert changed.selector.to_dict() == {} and changed.subgraph.hops == 2
+    assert changed.changed(selectors, selector="score").selector.width == 8
+    with pytest.raises(PlanKGError, match="step selector 'generate' has no option 'width'|unknown planner setting"):
+        changed.changed(selectors, width=3)

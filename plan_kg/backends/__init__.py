@@ -1,4 +1,4 @@
-"""The built-in generation backends (registered by ``plan_kg.plugins.backends``) and what they share.
+"""The built-in generation backends (registered by ``plan_kg.default_plugins.backends``) and what they share.
 
 Nothing here imports torch or transformers: the CLI imports every plugin at start-up.
 """

@@ -6,13 +6,12 @@ from typing import Annotated
 import typer
 
 from plan_kg.cli.output import err_console, print_json
-from plan_kg.cli.plan import OPTION_HELP, backend_options
+from plan_kg.cli.settings import OPTION_HELP, split_options
 from plan_kg.errors import PlanKGError
+from plan_kg.settings import ABLATIONS
 
-PLANNERS_HELP = ("A planner plugin (plan-kg plugins lists them): plan, plan-execute (each step run in the task's "
-                 "environment first), plan-execute-scene (in the bare scene), plan-paper, llmap, vanilla, chain, "
-                 "nearest-task, second-human, reference (the task's own program), or a plugin's; repeat (default: "
-                 "plan, llmap, vanilla).")
+PLANNERS_HELP = ("A planner plugin, repeatable (default: plan, llmap, vanilla); plan-kg plugins lists them all, "
+                 "plan-NAME for each ablation NAME among them.")
 
 
 def evaluate(
@@ -22,12 +21,8 @@ def evaluate(
         "--data", help="The dataset folder, PLAN release layout (default: \\[datasets] NAME in config.toml).")] = None,
     setting: str = typer.Option("original", help="original, initial_configuration, intermediate_step, final_goal."),
     planner: Annotated[list[str] | None, typer.Option("--planner", help=PLANNERS_HELP)] = None,
-    ablation: Annotated[
-        list[str] | None,
-        typer.Option("--ablation", help="no-knowledge, no-domain-knowledge, no-voters, no-consensus, no-skip-loops, "
-                     "no-stop-on-repeat, generate, no-length-stop, no-repeat-penalty, hints-in-prompt, "
-                     "retrieve-by-program, no-adaption, no-symbolic, no-knowledge-translation; repeat."),
-    ] = None,
+    ablation: Annotated[list[str] | None, typer.Option(
+        "--ablation", help=f"Adds planner plan-NAME, repeatable: {', '.join(ABLATIONS)}.")] = None,
     metric: Annotated[list[str] | None, typer.Option("--metric", help="A metric; repeat (default: all five).")] = None,
     limit: int = typer.Option(None, help="Only the first N tasks."),
     seed: int = typer.Option(0, help="Seed of the sampling planners (llmap) and of constructed counterfactual "
@@ -53,9 +48,10 @@ def evaluate(
         raise PlanKGError("--limit must be at least 1")
     if jobs < 1:
         raise PlanKGError("--jobs must be at least 1")
+    settings, backend_options = split_options(option)
     options = Options(dataset=dataset, out=out, data_dir=data, setting=setting, limit=limit, seed=seed,
-                      constructed=constructed, backend=backend, model=model, jobs=jobs,
-                      backend_options=backend_options(option))
+                      constructed=constructed, backend=backend, model=model, jobs=jobs, settings=settings,
+                      backend_options=backend_options)
     if planner:
         options.planners = list(planner)
     if ablation:

@@ -41,6 +41,7 @@ def execute(
     json_output: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Run a RobotHow plan step by step in VirtualHome's evolving graph; say where and why it fails."""
+    from plan_kg import plugins
     from plan_kg.execution import ConversionError, prepare, to_script
     from plan_kg.execution import execute as run
 
@@ -50,7 +51,7 @@ def execute(
             to_script(step)
         except ConversionError as error:
             raise PlanKGError(f"step {number}: {error}") from None
-    environment = prepare(read_plan(reference) if reference else None, scene)
+    environment = prepare(read_plan(reference) if reference else None, scene, scenes=plugins.scene)
     result = run(steps, environment)
     if json_output:
         print_json({**result.to_dict(), "scene": environment.scene, "added": environment.added,

@@ -1,12 +1,15 @@
 """``plan-kg import conceptnet``, ``plan-kg kg stats`` and ``plan-kg subgraph``."""
 
+from dataclasses import asdict
 from pathlib import Path
+from typing import Annotated, Any
 
 import typer
 from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TimeRemainingColumn
 
 from plan_kg import config
 from plan_kg.cli.output import console, err_console, print_json, print_table
+from plan_kg.cli.settings import with_setting_options
 from plan_kg.errors import PlanKGError
 
 import_app = typer.Typer(help="Import knowledge into a graph store.", no_args_is_help=True)
@@ -150,55 +153,45 @@ def stats(
     )
 
 
-def task_entities(task: str) -> list[str]:
-    """The seed texts of a task: the planner's entity parser (``plan_kg.parsing.entities``), the one place
-    to swap it."""
-    from plan_kg import parsing
-
-    return parsing.entities(task)
-
-
 def subgraph(
     task: str = typer.Argument(..., help="The task, e.g. 'Watch TV'."),
-    hops: int = typer.Option(None, help="Hops from each entity, 1 to 3 (default 3)."),
-    top_k: int = typer.Option(None, help="Edges kept per hop and entity (default 10)."),
-    relations: str = typer.Option(None, help="Relations to follow, comma-separated, or * (default: household)."),
+    domain: str = typer.Option(None, help="robothow, wikihow, open, or a JSON / text file of steps."),
+    steps_file: str = typer.Option(None, help="The admissible steps file of a domain that needs one (wikihow)."),
     store: str = typer.Option(None, help=STORE_HELP),
     db: str = typer.Option(None, help=DB_HELP),
+    option: Annotated[list[str] | None, typer.Option(
+        "--option", "-o", metavar="KEY VALUE", help="A planner setting: -o domain_hints false.")] = None,
     json_output: bool = typer.Option(False, "--json", help="Print JSON."),
+    **settings: Any,
 ) -> None:
-    """Show the task's entities and the part of the graph around them that the planner would use."""
-    from plan_kg.knowledge import HOUSEHOLD_RELATIONS
+    """Show what the planner retrieves for TASK: its entities, the subgraph the store returns and the edges kept
+    after adaption, with the planner's own settings (no language model is loaded)."""
+    from plan_kg import parsing, plugins
+    from plan_kg.cli.settings import pairs
 
-    chosen = _relations(relations) or list(HOUSEHOLD_RELATIONS)
-    entities = task_entities(task)
-    graph = open_cli_store(store, db)
+    task = parsing.normalize_task(task)
+    given: dict[str, Any] = {**pairs(option), **{key: value for key, value in settings.items() if value is not None}}
+    planner = plugins.get_planner(domain=domain, steps_file=steps_file, store=store,
+                                  store_options={"db": db} if db else None, generation=False, **given)
     try:
-        found = graph.find_concepts(entities)
-        seeds = list(dict.fromkeys(concept for concept in found.values() if concept))
-        edges = graph.subgraph(
-            seeds,
-            relations=None if "*" in chosen else chosen,
-            hops=config.setting("plan", "hops", hops, 3),
-            top_k=config.setting("plan", "top_k", top_k, 10),
-        )
+        state = planner.run(task, until="adaption")
     finally:
-        graph.close()
-    result = {
-        "task": task,
-        "entities": entities,
-        "concepts": found,
-        "edges": [
-            {"head": e.head, "relation": e.relation, "tail": e.tail, "weight": e.weight, "hop": e.hop, "seed": e.seed}
-            for e in edges
-        ],
-    }
+        planner.store.close()
+    kept = {a.edge: a for a in state.edges}
+    edges = [{**asdict(edge), "kept": edge in kept, "cosine": kept[edge].cosine if edge in kept else None,
+              "adapted": kept[edge].adapted if edge in kept else None} for edge in state.subgraph]
+    result = {"task": state.task, "entities": state.entities, "concepts": state.concepts, "seeds": state.seeds,
+              "edges": edges, "kept": len(kept), "room": state.room}
     if json_output:
         print_json(result)
         return
-    mapped = ", ".join(f"{entity} -> {concept or '-'}" for entity, concept in found.items())
+    mapped = ", ".join(f"{entity} -> {concept or '-'}" for entity, concept in state.concepts.items())
     print_table(
-        f"{len(edges)} edges around: {mapped}",
-        ["seed", "hop", "head", "relation", "tail", "weight"],
-        [[e.seed, e.hop, e.head, e.relation, e.tail, e.weight] for e in edges],
+        f"{len(edges)} edges around: {mapped or 'no known concept'}; {len(kept)} kept",
+        ["seed", "hop", "head", "relation", "tail", "weight", "kept", "adapted"],
+        [[e["seed"], e["hop"], e["head"], e["relation"], e["tail"], e["weight"], "yes" if e["kept"] else "",
+          "" if e["adapted"] is None else f"{e['adapted']:.2f}"] for e in edges],
     )
+
+
+with_setting_options(subgraph, stages=("subgraph", "adaption"))

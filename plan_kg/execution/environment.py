@@ -18,7 +18,7 @@ A plan that names an object the environment lacks fails on grounding, as it woul
 
 from dataclasses import dataclass, field
 
-from plan_kg.execution.scenes import DEFAULT_SCENE, load_scene, resources
+from plan_kg.execution.scenes import DEFAULT_SCENE, Scenes, load_scene, resources, shipped_scene
 from plan_kg.execution.script import ConversionError, ScriptStep, to_script
 
 # The first action on an object that presumes a state, and the state it presumes.
@@ -87,13 +87,15 @@ def _script(steps: list[str]) -> list[ScriptStep]:
     return converted
 
 
-def prepare(reference: list[str] | None = None, scene: str | None = None, *, defaults: bool = True,
-            add: bool = True, presume: bool = True) -> Environment:
-    """The environment of a task whose reference program is ``reference`` (None: the scene with its defaults).
+def prepare(reference: list[str] | None = None, scene: str | None = None, *, scenes: Scenes = shipped_scene,
+            defaults: bool = True, add: bool = True, presume: bool = True) -> Environment:
+    """The environment of a task whose reference program is ``reference`` (None: the scene with its defaults),
+    in the scene named ``scene`` as ``scenes`` gives it (the shipped ones; the command line passes the plugin
+    registry's getter).
 
     ``defaults``, ``add`` and ``presume`` switch steps 2, 3 and 4 of the definition (for the measurements
     in docs/execution.md that justify it); planners are always judged with all three."""
-    graph = load_scene(scene)
+    graph = load_scene(scene, scenes)
     if defaults:
         _default_states(graph)
     environment = Environment(scene or DEFAULT_SCENE, graph)

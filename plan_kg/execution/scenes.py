@@ -9,10 +9,10 @@ the ``virtualhome-eval`` package, whose patched evolving-graph simulator runs th
 
 import json
 import lzma
+from collections.abc import Callable
 from functools import lru_cache
 from importlib.resources import files
 
-from plan_kg import plugins
 from plan_kg.errors import PlanKGError
 
 DEFAULT_SCENE = "TrimmedTestScene1"
@@ -25,20 +25,25 @@ def shipped_scene_names() -> list[str]:
 
 def shipped_scene(name: str) -> dict:
     """One of the graphs in plan_kg/data/scenes (read once per process: ``load_scene`` caches it)."""
+    if name not in shipped_scene_names():
+        raise PlanKGError(f"unknown scene {name!r}; choose from: {', '.join(shipped_scene_names())}")
     return json.loads(lzma.decompress(files("plan_kg.data").joinpath("scenes").joinpath(f"{name}.json.xz")
                                       .read_bytes()))
 
 
+Scenes = Callable[[str], dict]  # a scene graph by name: the shipped ones, or the plugin registry's getter
+
+
 @lru_cache(maxsize=16)
-def _scene(name: str) -> dict:
-    return plugins.scene(name)
+def _scene(scenes: Scenes, name: str) -> dict:
+    return scenes(name)
 
 
-def load_scene(name: str | None = None) -> dict:
+def load_scene(name: str | None = None, scenes: Scenes = shipped_scene) -> dict:
     """A copy of the named scene graph (default ``TrimmedTestScene1``) to prepare: new node dicts (their
     states get replaced) and a new edge list (edges get added); the edge dicts themselves are shared, since
     nothing changes one (a deep copy took most of a preparation's time)."""
-    graph = _scene(name or DEFAULT_SCENE)
+    graph = _scene(scenes, name or DEFAULT_SCENE)
     return {"nodes": [dict(node) for node in graph["nodes"]], "edges": list(graph["edges"])}
 
 

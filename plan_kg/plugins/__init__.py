@@ -1,12 +1,14 @@
-"""The plugin layer: the plugin manager, the registry of everything plugins register, and the getters.
+"""The plugin host: the plugin manager, the registry of everything plugins register, and the getters.
 
 The getters below (``backend``, ``translator``, ``store``, ``domain``, ``dataset``, ``metric``, ``scene``,
-``step_selector``, ``relation_operators``, ...) are the only place a name becomes a plugin's thing: stage
-code takes the things (annotated with ``plan_kg.protocols``) and never imports this module.
+``step_selectors``, ``relation_operators``, ...) are the only place a name becomes a plugin's thing: stage
+code takes the things (annotated with ``plan_kg.protocols``) and never imports this module. ``get_planner``
+builds a ``plan_kg.planner.Planner`` from names.
 
-Built-in plugins are the modules listed in ``BUILTINS``, registered like any other; external ones come
-from the entry-point group ``plan_kg``. ``PLAN_KG_PLUGINS`` (comma-separated entry-point names) limits
-which external plugins load; set to an empty string it loads none. A plugin that fails to import or to
+Built-in plugins are the modules of ``plan_kg.default_plugins`` listed in ``BUILTINS``, registered like any
+other (by name: this module imports none of them); external ones come from the entry-point group ``plan_kg``.
+``PLAN_KG_PLUGINS`` (comma-separated entry-point names) limits which external plugins load; set to an empty
+string it loads none. A plugin that fails to import or to
 register is reported in one warning line and skipped, so one broken package never takes the program down.
 """
 
@@ -15,25 +17,23 @@ import importlib.metadata
 import inspect
 import logging
 import os
+import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pluggy
 
 from plan_kg import config, hookspecs
 from plan_kg.errors import PlanKGError
-from plan_kg.protocols import (
-    Backend,
-    Dataset,
-    GraphStore,
-    Metric,
-    PlannerFactory,
-    RelationOperator,
-    StepSelector,
-    Translator,
-)
+from plan_kg.options import Declared, Options
+from plan_kg.protocols import Backend, Dataset, GraphStore, Metric, PlannerFactory, RelationOperator, Translator
+
+if TYPE_CHECKING:
+    from plan_kg.domains import Domain
+    from plan_kg.planner import Planner
 
 log = logging.getLogger("plan_kg")
 
@@ -120,7 +120,7 @@ _registry: tuple[frozenset, Registry] | None = None
 
 
 def builtin_modules() -> list[str]:
-    return [f"{__name__}.{name}" for name in BUILTINS]
+    return [f"plan_kg.default_plugins.{name}" for name in BUILTINS]
 
 
 def plugin_manager() -> pluggy.PluginManager:
@@ -322,12 +322,13 @@ def store(name: str | None = None, **options) -> GraphStore:
     return factory(**options)
 
 
-def domain(name_or_path: str, steps_file: str | Path | None = None):
-    """A registered domain by name, or a JSON / text list of steps by path (``plan_kg.domains.Domain``)."""
+def domain(name_or_path: str, steps_file: str | Path | None = None, steps: Sequence[str] | None = None):
+    """A registered domain by name (with ``steps`` in place of its own, where given), or a JSON / text list of
+    steps by path (``plan_kg.domains.Domain``)."""
     from plan_kg.domains import from_file
 
     if registered("domains", name_or_path):
-        return get("domains", name_or_path)(steps_file=steps_file)
+        return get("domains", name_or_path)(steps_file=steps_file, **({"steps": steps} if steps else {}))
     path = Path(name_or_path)
     if path.suffix.lower() in (".json", ".txt") or path.exists():
         return from_file(path)
@@ -351,8 +352,21 @@ def scene(name: str) -> dict:
     return graph
 
 
-def step_selector(name: str, **settings) -> StepSelector:
-    return get("step_selectors", name)(**settings)
+def step_selectors() -> dict[str, Any]:
+    """Every step selector's factory by name: ``factory(options)`` gives a StepSelector, ``factory.options``
+    (where it has one) is its ``plan_kg.options.Options`` class."""
+    return {name: _with_options(factory) for name, factory in registry().entries["step_selectors"].items()}
+
+
+def _with_options(factory):
+    if hasattr(factory, "options"):
+        return factory
+
+    def no_options(options):
+        return factory(options)
+
+    no_options.options = Options  # type: ignore[attr-defined]
+    return no_options
 
 
 def planner(name: str) -> PlannerFactory:
@@ -368,3 +382,97 @@ def relation_operators() -> dict[str, RelationOperator]:
 def commands() -> dict[str, Any]:
     """Every CLI command by name: a function or a ``typer.Typer`` group."""
     return dict(registry().entries["commands"])
+
+
+def declared_options() -> list[Declared]:
+    """Every option a user can set: each stage's settings, each step selector's and each backend's options."""
+    from plan_kg.settings import STAGE_SETTINGS
+
+    found = [item for stage, kind in STAGE_SETTINGS.items() for item in kind.declared(stage)]
+    for name, factory in sorted(step_selectors().items()):
+        found += factory.options.declared(f"selector {name}")
+    for name, factory in sorted(registry().entries["backends"].items()):
+        kind = getattr(factory, "options", None)
+        found += kind.declared(f"backend {name}") if kind is not None else []
+    return found
+
+
+# get_planner's arguments take the getters' names (translator=, store=, ...): these keep them in reach.
+_translator, _store, _domain, _backend_options = translator, store, domain, backend_options
+
+
+def get_planner(
+    backend: str | None = None,
+    model: str | None = None,
+    translator: str | None = None,
+    translator_model: str | None = None,
+    domain: "str | Domain | None" = None,
+    steps_file: str | None = None,
+    store: str | None = None,
+    store_options: dict | None = None,
+    seed: int | None = 0,
+    backend_options: dict | None = None,
+    preset: str | None = None,
+    generation: bool = True,
+    **settings,
+) -> "Planner":
+    """A ``plan_kg.Planner`` from plugin names and settings (``plan_kg.settings``): names default to
+    ``[plan]`` in config.toml, then to the built-ins (hf's Gemma 3 270M, sentence-transformers, the sqlite
+    store, robothow). Every name and setting is checked before any model loads. ``generation=False`` loads no
+    language model: the planner runs the knowledge stages alone (``plan-kg subgraph``)."""
+    from plan_kg import parsing
+    from plan_kg.domains import Domain
+    from plan_kg.planner import Planner, admissible_steps
+    from plan_kg.settings import Settings
+
+    selectors = step_selectors()
+    resolved = Settings.resolve(selectors, preset, **settings)
+    parsing.check_tagger()
+    backend_name = config.setting("plan", "backend", backend)
+    factory = backend_factory(backend_name) if generation else None
+    options = _backend_options(backend_name, backend_options) if generation else {}
+    translator_name = config.setting("plan", "translator", translator, DEFAULT_TRANSLATOR)
+    check_translator(translator_name)
+    the_domain: Domain = domain if isinstance(domain, Domain) else \
+        _domain(config.setting("plan", "domain", domain, "robothow"), steps_file)
+    graph = _store(store, **(store_options or {}))
+    embedder = _translator(translator_name, config.setting("plan", "translator_model", translator_model))
+    # The domain's steps are embedded (first run) or read from the cache while the language model loads. Only
+    # this overlaps, after one embedding here has done the translator's own lazy imports: importing
+    # transformers from two threads at once can fail in its lazy module.
+    embedder.embed(["warm up"])
+    steps_ready = _in_background(lambda: the_domain.steps is not None and admissible_steps(the_domain, embedder))
+    model_backend = factory(model=config.setting("plan", "model", model), **options) if factory else None
+    steps_ready()
+    notes: tuple[str, ...] = ()
+    if model_backend is not None and settings.get("selector") is None and resolved.selection.selector == "score" \
+            and not hasattr(model_backend, "score"):
+        # An API backend gives no scores of given text: its default is the paper's selector.
+        resolved = resolved.changed(selectors, selector="generate")
+        notes = (f"the {model_backend.name!r} backend cannot score steps: the generate selector wrote them",)
+    return Planner(model_backend, embedder, graph, the_domain, selectors, relation_operators(), settings=resolved,
+                   seed=seed, scenes=scene, notes=notes)
+
+
+def _in_background(work: Callable[[], object]) -> Callable[[], object]:
+    """Start ``work`` in a thread; the returned call waits for its result or raises its error.
+
+    A daemon thread, so that Ctrl-C during loading ends the process instead of waiting for the work."""
+    outcome: dict = {}
+
+    def run() -> None:
+        try:
+            outcome["result"] = work()
+        except BaseException as error:  # re-raised in the caller's thread
+            outcome["error"] = error
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+
+    def result():
+        thread.join()
+        if "error" in outcome:
+            raise outcome["error"]
+        return outcome["result"]
+
+    return result

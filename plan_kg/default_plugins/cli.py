@@ -6,7 +6,7 @@ from plan_kg.hookspecs import hookimpl
 
 @hookimpl
 def register_commands(register):
-    from plan_kg.cli import evaluate, execute, kg, plan, plugins
+    from plan_kg.cli import evaluate, execute, kg, options, plan, plugins
 
     register("plan", plan.plan)
     register("evaluate", evaluate.evaluate)
@@ -15,3 +15,4 @@ def register_commands(register):
     register("kg", kg.kg_app)
     register("subgraph", kg.subgraph)
     register("plugins", plugins.list_plugins)
+    register("options", options.list_options)

@@ -9,30 +9,31 @@ from dataclasses import dataclass
 from plan_kg.backends import one_per_process
 from plan_kg.backends.options import BackendOptions
 from plan_kg.hookspecs import hookimpl
+from plan_kg.options import option
 
 
 @dataclass(frozen=True)
 class HFOptions(BackendOptions):
-    threads: int | None = 1  # CPU threads for torch (one is fastest on a small shared machine)
-    device: str = "cpu"
-    reuse_cache: bool = True  # keep the prompt's key/value cache between steps (off only to measure it)
+    threads: int | None = option(1, "CPU threads for torch (one is fastest on a small shared machine).")
+    device: str = option("cpu", "The torch device.")
+    reuse_cache: bool = option(True, "Keep the prompt's key/value cache from one step to the next.", experiment=True)
 
 
 @dataclass(frozen=True)
 class BartOptions(BackendOptions):
-    threads: int | None = 1
-    device: str = "cpu"
+    threads: int | None = option(1, "CPU threads for torch.")
+    device: str = option("cpu", "The torch device.")
 
 
 @dataclass(frozen=True)
 class OpenAIOptions(BackendOptions):
-    base_url: str | None = None  # default: OPENAI_BASE_URL, else OpenAI's own
-    api_key: str | None = None  # default: OPENAI_API_KEY
-    chat: bool | None = None  # the chat endpoint; default: by the model's name
-    timeout: float = 60.0  # seconds per request
-    retries: int = 3
-    backoff: float = 1.0  # seconds before the first retry, doubled each time
-    logprobs: bool = True  # ask for token log-probabilities
+    base_url: str | None = option(None, "The API's base URL (default: OPENAI_BASE_URL, else OpenAI's own).")
+    api_key: str | None = option(None, "The API key (default: OPENAI_API_KEY).")
+    chat: bool | None = option(None, "Use the chat endpoint (default: by the model's name).")
+    timeout: float = option(60.0, "Seconds per request.")
+    retries: int = option(3, "Retries of a failed request.")
+    backoff: float = option(1.0, "Seconds before the first retry, doubled each time.")
+    logprobs: bool = option(True, "Ask for token log-probabilities.")
 
 
 def hf(model: str | None = None, **options):

@@ -22,17 +22,17 @@ def plan(context, changes: dict | None = None, scene_only: bool = False):
 
     base = context.plan_planner()
     planner = base.with_settings(**changes) if changes else base
-    settings = planner.settings
+    retrieval, voting = planner.settings.exemplar_retrieval, planner.settings.consensus.voting
     # The pool's embeddings are made before any plan is timed (the text of WikiHow's pool takes minutes).
-    for by in {settings.retrieve_by} | ({"program"} if settings.voting else set()):
+    for by in {retrieval.retrieve_by} | ({"program"} if voting else set()):
         context.pool().embedded(by)
 
     def run_plan(example: Example) -> dict:
         # The pool without the task under test, most similar last, as the planner retrieves.
-        programs = context.pool().nearest(example, settings.retrieve, by=settings.retrieve_by)[::-1]
-        voters = context.pool().nearest(example, settings.voting, by="program")[::-1]
+        programs = context.pool().nearest(example, retrieval.retrieve, by=retrieval.retrieve_by)[::-1]
+        voters = context.pool().nearest(example, voting, by="program")[::-1]
         # With the simulator, each step runs in the task's environment, the one the metrics judge in.
-        task_scene = settings.execute and not scene_only
+        task_scene = planner.settings.execution.execute and not scene_only
         environment = task_environment(tuple(example.steps)) if task_scene else None
         return plan_result(planner.plan(example.task, programs=programs, voters=voters, environment=environment))
 
@@ -43,14 +43,14 @@ def plan_paper(context):
     """The paper's method as the earlier tables ran it: the nearest other task's program as the one exemplar
     (LLMaP's), free generation translated to the nearest admissible step."""
     from plan_kg.evaluation import plan_result
-    from plan_kg.planner import PRESETS
+    from plan_kg.settings import PRESETS
 
     paper = context.plan_planner().with_settings(**PRESETS["paper"])
     return lambda example: plan_result(paper.plan(example.task, exemplar=context.exemplar(example)))
 
 
 def _limits(base) -> dict:
-    return {"max_steps": base.settings.max_steps, "threshold": base.settings.threshold}
+    return {"max_steps": base.settings.selection.max_steps, "threshold": base.settings.selection.threshold}
 
 
 def vanilla(context):
@@ -81,7 +81,7 @@ def llmap(context):
 
     def run_llmap(example: Example) -> dict:
         return baselines.llmap(example, base.backend, admissible, context.nearest(example), settings=settings,
-                               max_steps=base.settings.max_steps, done=done, seed=seed)
+                               max_steps=base.settings.selection.max_steps, done=done, seed=seed)
 
     return run_llmap
 
@@ -105,7 +105,7 @@ def reference(context):
 
 @hookimpl
 def register_planners(register):
-    from plan_kg.planner import ABLATIONS
+    from plan_kg.settings import ABLATIONS
 
     register("plan", plan)
     register("plan-execute", partial(plan, changes={"execute": True}))  # docs/execution.md

@@ -11,20 +11,22 @@
   included, as one batch on the prompt's key/value cache, the output layer restricted to the domain's
   words), less ``repeat_penalty`` for each time the plan already holds the step, plus ``hint_bonus`` for a
   hint; the rest rank after them. The plan stops when "Done" wins, or at the median length of the retrieved
-  programs (``length_stop``). Without retrieved programs (a domain with no pool) there is nothing to choose
-  among, and it writes the step as ``generate`` does.
+  programs (``length_stop``); its options are ``ScoreOptions``. Without retrieved programs (a domain with no
+  pool) there is nothing to choose among, and it writes the step as ``generate`` does.
 
 A selector returns every candidate it scored, best first, so a caller that cannot carry a step out (an
-executor) can take the next one.
+executor) can take the next one. A selector class names its options class (``options``, a
+``plan_kg.options.Options``) and is made from one: ``ScoreSelector(ScoreOptions(width=4))``.
 """
 
 import statistics
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import cast
 
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import GenerationOptions
-from plan_kg.protocols import Admissible, Backend, ScoringBackend
+from plan_kg.options import Options, option
+from plan_kg.protocols import Admissible, Choice, Scored, ScoringBackend, StepContext
 
 MAX_NEW_TOKENS = 24  # a step is about 8 tokens; this leaves room and bounds a runaway line
 ALTERNATIVES = 5  # nearest admissible steps the generate selector ranks for a line
@@ -47,40 +49,14 @@ def build_prompt(task: str, steps: list[str], knowledge: list[str], exemplar: st
     return f"{exemplar}\n\n{body}" if exemplar else body
 
 
-@dataclass
-class StepContext:
-    """What a selector knows about the plan being written; ``programs`` are retrieved, most similar last."""
-
-    task: str
-    backend: Backend
-    admissible: Admissible | None
-    knowledge: list[str]
-    exemplar: str | None = None
-    programs: list = field(default_factory=list)  # plan_kg.datasets.Example
-    done: str = "Done"
-    threshold: float = 0.7
-    seed: int | None = 0
-    memo: dict = field(default_factory=dict)  # a selector's per-plan state (its shortlist)
-
-
-@dataclass(frozen=True)
-class Scored:
-    step: str
-    score: float
-    parts: dict  # what the score is made of, for --explain
-
-
-@dataclass
-class Choice:
-    ranked: list[Scored]  # best first; empty when the selector stops the plan
-    generated: str | None = None  # the model's own line, where the selector wrote one
-    stop: str | None = None  # why the plan ends here, when it does
-
-
 class GenerateSelector:
     """The paper's step: greedy free text, translated to the nearest admissible steps."""
 
     name = "generate"
+    options = Options  # none of its own
+
+    def __init__(self, options: Options | None = None):
+        pass
 
     def choose(self, context: StepContext, steps: list[str]) -> Choice:
         options = GenerationOptions(n=1, max_new_tokens=MAX_NEW_TOKENS, temperature=0.0, stop=("\n",),
@@ -98,18 +74,37 @@ class GenerateSelector:
         return Choice(ranked, text, stop)
 
 
+@dataclass(frozen=True)
+class ScoreOptions(Options):
+    """The ``score`` selector's options (``-o``, ``[plan]`` in config.toml, ``plan-kg options``)."""
+
+    width: int = option(8, "Candidates scored in full each step: those whose first word is likeliest.")
+    repeat_penalty: float = option(1.0, "Subtracted from a step's score once for each earlier use of it.",
+                                   experiment=True)
+    hint_bonus: float = option(1.0, "Added to a knowledge hint's score: a prior for the graph over the programs.",
+                               experiment=True)
+    length_stop: bool = option(True, "Stop at the median length of the retrieved programs.", experiment=True)
+    hints_in_prompt: bool = option(False, "Show the hints on a \"Hints:\" line too, not only as candidates.",
+                                   experiment=True)
+
+    def check(self) -> None:
+        if self.width < 1:
+            raise PlanKGError("width must be at least 1")
+
+
 class ScoreSelector:
     """The model's log-likelihood of each shortlisted admissible step, with a repeat penalty."""
 
     name = "score"
+    options = ScoreOptions
 
-    def __init__(self, repeat_penalty: float = 1.0, length_stop: bool = True, width: int = 8,
-                 hints_in_prompt: bool = False, hint_bonus: float = 0.0):
-        self.hint_bonus = hint_bonus
-        self.repeat_penalty = repeat_penalty
-        self.length_stop = length_stop
-        self.width = width
-        self.hints_in_prompt = hints_in_prompt
+    def __init__(self, options: ScoreOptions | None = None):
+        options = options or ScoreOptions()
+        self.hint_bonus = options.hint_bonus
+        self.repeat_penalty = options.repeat_penalty
+        self.length_stop = options.length_stop
+        self.width = options.width
+        self.hints_in_prompt = options.hints_in_prompt
 
     def shortlist(self, context: StepContext) -> list[tuple[str, str]]:
         """(admissible step, source) of every candidate, without repeats, "Done" last."""
