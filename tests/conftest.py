@@ -22,12 +22,18 @@ if "PLAN_KG_CACHE" not in os.environ:
     os.environ["PLAN_KG_CACHE"] = tempfile.mkdtemp(prefix="plan-kg-cache-")
 
 
+# Fixtures that load a real model: a test that takes one, directly or through another fixture, is slow.
+REAL_MODEL_FIXTURES = {"translator", "admissible", "planner", "backend", "served_model"}
+
+
 def pytest_collection_modifyitems(config, items):
-    if SHARED.is_dir():
-        return
     skip = pytest.mark.skip(reason=f"needs the shared data sets: {SHARED} is absent")
     for item in items:
-        if "shared_data" in item.keywords:
+        if REAL_MODEL_FIXTURES & set(item.fixturenames):
+            item.add_marker(pytest.mark.slow)
+        if "bolt" in item.fixturenames:
+            item.add_marker(pytest.mark.bolt)
+        if "shared_data" in item.keywords and not SHARED.is_dir():
             item.add_marker(skip)
 
 

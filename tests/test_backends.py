@@ -61,6 +61,7 @@ TOKENIZER_TEXTS = [PROMPT, "Task: Watch TV\nStep 1: walk to living_room\nStep 2:
 
 
 @pytest.mark.parametrize("model", ["tiny-gpt2", "gemma-3-270m", "smollm2-135m"])
+@pytest.mark.slow
 def test_plain_tokenizer_gives_the_ids_and_texts_of_transformers_tokenizer(model, tiny_gpt2):
     from transformers import AutoTokenizer
 
@@ -223,6 +224,7 @@ def test_smollm2_file_found_without_importing_its_package(tmp_path):
     assert result.stdout.split() == [".gguf", "True", "False"], result.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.slow
 def test_packaged_gemma_end_to_end():
     """The default model: GGUF from its PyPI package, converted once, then a plan step and ten samples."""

@@ -21,6 +21,8 @@ from plan_kg.backends.openai_api import OpenAICompatible, is_chat_model
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import Candidate, GenerationOptions
 
+pytestmark = pytest.mark.slow  # a real OpenAI-compatible server (transformers serve) in a child process
+
 SECRET = "sk-test-never-shown-0123456789"
 
 

@@ -66,6 +66,7 @@ def test_llmap_settings_follow_the_paper_and_the_config(plan_kg_home):
     assert (LLMaPSettings.resolve().beta, LLMaPSettings.resolve().samples) == (0.5, 4)
 
 
+@pytest.mark.slow
 def test_every_lm_planner_runs_on_a_real_model(cli, tmp_path, plan_kg_home):
     """No mock: a randomly initialised two-layer GPT-2 through the hf backend, the translator, the store."""
     model = build_tiny_gpt2(tmp_path / "tiny-gpt2")

@@ -99,6 +99,7 @@ def test_constructed_counterfactual_tasks(cli, data, tmp_path):
     assert code == 1 and err.startswith("Error: ") and "another --out" in err
 
 
+@pytest.mark.slow
 def test_robothow_rows_with_every_metric(cli, tmp_path):
     out = tmp_path / "out"
     code, stdout, err = cli("evaluate", "--dataset", "robothow", "--data", DATA / "robothow", "--setting",

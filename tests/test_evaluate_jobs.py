@@ -14,6 +14,8 @@ from pathlib import Path
 import pytest
 from conftest import DATA, build_tiny_gpt2
 
+pytestmark = pytest.mark.slow  # worker processes, each loading the translator and a model
+
 FAST = ("--metric", "sbleu")
 
 

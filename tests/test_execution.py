@@ -223,6 +223,7 @@ def test_the_step_checker_accepts_what_executes_and_records_what_it_refused():
                                               "reason": "<computer> was not walked to or found first"}]}]
 
 
+@pytest.mark.slow
 def test_planning_with_the_simulator_keeps_only_steps_that_run():
     from plan_kg import get_planner
 
@@ -237,6 +238,7 @@ def test_planning_with_the_simulator_keeps_only_steps_that_run():
     assert plan.timings["execution"] > 0
 
 
+@pytest.mark.slow
 def test_plan_command_shows_the_simulator(cli):
     code, out, err = cli("plan", "Watch TV", "--max-steps", "3", "--execute", "--json")
     assert code == 0, err
@@ -251,6 +253,7 @@ def test_plan_command_shows_the_simulator(cli):
     assert any(f"[{action}]" in out for action in ("WALK", "RUN", "FIND", "TURNTO", "SWITCHON"))
 
 
+@pytest.mark.slow
 def test_plan_execute_scene_plans_in_the_bare_scene_and_plan_execute_in_the_tasks_environment(cli, tmp_path,
                                                                                                plan_kg_home):
     """The task's environment holds the objects its reference names (here printing_paper, which the bare scene

@@ -123,6 +123,7 @@ def test_ctrl_c_midway_leaves_the_store_as_it_was(cli, tmp_path, monkeypatch):
     assert _store_state(cli, db) == before
 
 
+@pytest.mark.slow
 def test_default_store_is_the_starter_graph_until_an_import(cli, plan_kg_home):
     stats = _json(cli, "kg", "stats")
     assert stats["edges"] > 50000 and set(stats["relations"]) <= set(HOUSEHOLD_RELATIONS)
@@ -141,6 +142,7 @@ def test_default_store_is_the_starter_graph_until_an_import(cli, plan_kg_home):
     assert code == 1 and err == "Error: --db is for the sqlite store, not 'neo4j'\n"
 
 
+@pytest.mark.slow
 def test_subgraph_of_awkward_tasks_never_tracebacks(cli):
     tasks = json.loads((BAD / "tasks.json").read_text(encoding="utf-8"))
     assert len(tasks) >= 10

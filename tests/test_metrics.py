@@ -39,11 +39,17 @@ def test_plan_text_joins_steps_lower_case():
     assert plan_text(["walk to home_office"]) == "walk to home office"
 
 
-@pytest.mark.parametrize("name", ["sbleu", "rouge1_f1", "bertscore_f1", "wmd_paper_compat"])
+# BERTScore loads its model, the WMDs GloVe's 400,000 vectors.
+MODEL_METRIC = pytest.mark.slow
+
+
+@pytest.mark.parametrize("name", ["sbleu", "rouge1_f1", pytest.param("bertscore_f1", marks=MODEL_METRIC),
+                                  pytest.param("wmd_paper_compat", marks=MODEL_METRIC)])
 def test_identical_plans_score_one(name):
     assert metric(name)([SAME[0]], [SAME[1]])[0] == pytest.approx(1.0, abs=1e-5)
 
 
+@MODEL_METRIC
 def test_identical_plans_are_zero_words_apart():
     assert metric("wmd")([SAME[0]], [SAME[1]])[0] == pytest.approx(0.0, abs=1e-5)
 
@@ -65,6 +71,7 @@ def test_rouge1_by_hand():
     assert metric("rouge1_f1")([["walk to kitchen"]], [["walk to bedroom"]])[0] == pytest.approx(2 / 3)
 
 
+@MODEL_METRIC
 def test_word_vectors_ignore_order_and_rank_related_plans_closer():
     wmd, compat, bert = metric("wmd"), metric("wmd_paper_compat"), metric("bertscore_f1")
     assert compat([["open fridge walk"]], [["walk open fridge"]])[0] == pytest.approx(1.0, abs=1e-5)
@@ -76,12 +83,14 @@ def test_word_vectors_ignore_order_and_rank_related_plans_closer():
     assert bert(related, reference)[0] > bert(unrelated, reference)[0]
 
 
+@MODEL_METRIC
 def test_an_empty_plan():
     for name in ("sbleu", "rouge1_f1", "bertscore_f1", "wmd_paper_compat"):
         assert metric(name)([[]], [["open fridge"]]) == [0.0], name
     assert math.isnan(metric("wmd")([[]], [["open fridge"]])[0])
 
 
+@MODEL_METRIC
 def test_metrics_score_each_task():
     predictions = [SAME[0], DISJOINT[0], []]
     references = [SAME[1], DISJOINT[1], ["open fridge"]]

@@ -283,6 +283,7 @@ def test_the_packaged_model_gives_the_vectors_sentence_transformers_gives(transl
     assert np.abs(translator.embed(texts, progress=True) - expected).max() < 1e-5
 
 
+@pytest.mark.slow
 def test_other_pipelines_load_through_sentence_transformers(tmp_path):
     from plan_kg.translate import SentenceTransformerTranslator, packaged_minilm_path, usual_pipeline
 

@@ -85,6 +85,7 @@ def test_builtin_plugins_listed(cli):
     assert {"plan", "plan-no-adaption", "llmap", "reference"} <= set(listed["planners"]["registered"]["planners"])
 
 
+@pytest.mark.slow
 def test_example_plugin_discovered_and_hidden(example_plugin_path):
     env = {"PYTHONPATH": example_plugin_path, "PLAN_KG_PLUGINS": "example"}
     result = run_plan_kg("plugins", "--json", env=env)
@@ -295,6 +296,7 @@ def planner_plugin_path(tmp_path_factory):
     return make_package(tmp_path_factory.mktemp("planner"), "plannerplugin", PLANNER_PLUGIN)
 
 
+@pytest.mark.slow
 def test_plugin_package_adds_a_planner_that_evaluate_runs(planner_plugin_path, tmp_path):
     env = {"PYTHONPATH": planner_plugin_path, "PLAN_KG_PLUGINS": "plannerplugin"}
     out = tmp_path / "eval"
