@@ -76,6 +76,23 @@ class GraphStoreConformance:
         ]
         assert store.subgraph([], hops=2) == []
 
+    def test_incoming_edges(self, store):
+        store.import_edges(GRAPH + [Edge("remote", "UsedFor", "watch tv", 1.5), Edge("couch", "UsedFor", "watch tv")])
+        # The edges into each concept: by weight, ties by relation then head; hop 1, the concept as seed.
+        assert triples(store.incoming(["Watch_TV", "house", "no such thing", "watch tv"], top_k=2)) == [
+            ("living room", "UsedFor", "watch tv", 1.5, 1, "watch tv"),
+            ("remote", "UsedFor", "watch tv", 1.5, 1, "watch tv"),
+            ("bedroom", "AtLocation", "house", 2.0, 1, "house"),
+            ("living room", "AtLocation", "house", 1.0, 1, "house"),
+        ]
+        assert triples(store.incoming(["living room"], relations=["AtLocation"], min_weight=0.5)) == [
+            ("turn on tv", "AtLocation", "living room", 1.0, 1, "living room"),
+            ("watch tv", "AtLocation", "living room", 1.0, 1, "living room"),
+        ]
+        assert store.incoming(["watch tv"], relations=["Causes"]) == [] and store.incoming([]) == []
+        with pytest.raises(PlanKGError):
+            store.incoming(["watch tv"], top_k=0)
+
     def test_bad_subgraph_arguments(self, store):
         for kwargs in ({"hops": 0}, {"hops": 4}, {"top_k": 0}):
             with pytest.raises(PlanKGError):

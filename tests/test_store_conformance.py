@@ -112,6 +112,9 @@ def test_both_stores_return_the_same_edges_on_real_data(bolt, tmp_path):
             for top_k in (3, 10):
                 expected = embedded.subgraph(seeds, hops=hops, top_k=top_k)
                 assert expected and remote.subgraph(seeds, hops=hops, top_k=top_k) == expected
+        for top_k in (3, 10):
+            expected = embedded.incoming(seeds, top_k=top_k)
+            assert expected and remote.incoming(seeds, top_k=top_k) == expected
         assert remote.find_concepts(seeds + ["the cups"]) == embedded.find_concepts(seeds + ["the cups"])
     finally:
         embedded.close()

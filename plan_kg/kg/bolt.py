@@ -36,7 +36,7 @@ from plan_kg import config
 from plan_kg.cypher import query
 from plan_kg.errors import PlanKGError
 from plan_kg.kg import concepts
-from plan_kg.kg.store import ImportCounts, check_subgraph_args, expand, normalized_rows
+from plan_kg.kg.store import ImportCounts, check_subgraph_args, expand, gather_incoming, normalized_rows
 
 CLEAR_BATCH = 10000
 SCHEMES = ("bolt", "bolt+s", "bolt+ssc", "neo4j", "neo4j+s", "neo4j+ssc")
@@ -218,6 +218,18 @@ class Neo4jStore:
             return [(r["head"], r["relation"], r["tail"], float(r["weight"])) for r in records]
 
         return expand(seeds, hops, one_hop)
+
+    def incoming(self, concepts, relations=None, top_k=10, min_weight=0.0):
+        concepts = check_subgraph_args(concepts, 1, top_k)
+        relations = list(dict.fromkeys(relations or []))
+        published = self._published() if concepts else 0
+
+        def one_concept(concept):
+            records = self._read("incoming_edges", published=published, key=concept_key(concept),
+                                 relations=relations, min_weight=float(min_weight), top_k=int(top_k))
+            return [(r["head"], r["relation"], r["tail"], float(r["weight"])) for r in records]
+
+        return gather_incoming(concepts, one_concept)
 
     def _published(self) -> int:
         # Read once per call and passed as a parameter: matched inside each query, the state node costs

@@ -2,7 +2,8 @@
 
 Tables: ``concept(id, text)`` with a unique index on the text; ``relation(id, name)``; ``edge(head,
 relation, tail, weight)`` of integer ids, keyed by (head, relation, tail), which also serves the outgoing
-lookups (the only direction any query walks). Integer edges make an import several times faster than text
+lookups, with an index on (tail, relation) for the incoming ones (built on the first open of a store from
+before it: a one-time write). Integer edges make an import several times faster than text
 keys: the edge B-tree holds 16-byte keys instead of two texts, and the texts are written once each.
 
 The default file, ``PLAN_KG_HOME/conceptnet.sqlite``, starts as a copy of the packaged starter graph (see
@@ -23,7 +24,7 @@ from pathlib import Path
 from plan_kg import config
 from plan_kg.errors import PlanKGError
 from plan_kg.kg import concepts
-from plan_kg.kg.store import ImportCounts, check_subgraph_args, expand
+from plan_kg.kg.store import ImportCounts, check_subgraph_args, expand, gather_incoming
 
 DEFAULT_FILE = "conceptnet.sqlite"
 STARTER = "starter-graph.tsv.gz"
@@ -36,8 +37,9 @@ CREATE TABLE IF NOT EXISTS edge (
     PRIMARY KEY (head, relation, tail)
 ) WITHOUT ROWID;
 """
-# Separate from the table, so an import into an empty store can drop it and build it once, sorted, at the end.
+# Separate from the tables, so an import into an empty store can drop them and build them once, sorted, at the end.
 _CONCEPT_INDEX = "CREATE UNIQUE INDEX IF NOT EXISTS concept_by_text ON concept (text)"
+_TAIL_INDEX = "CREATE INDEX IF NOT EXISTS edge_by_tail ON edge (tail, relation)"
 _CHUNK = 900  # stay under SQLite's bound-parameter limit, whatever the build
 
 
@@ -69,7 +71,7 @@ class SqliteStore:
                     f"{path} is a plan-kg store of schema {schema}; this version reads schema {SCHEMA_VERSION}: "
                     "import into a new file"
                 )
-            self._db.executescript(_SCHEMA + _CONCEPT_INDEX)
+            self._db.executescript(f"{_SCHEMA}{_CONCEPT_INDEX};{_TAIL_INDEX};")
             self._db.execute("INSERT OR IGNORE INTO meta VALUES ('schema', ?)", (SCHEMA_VERSION,))
         except sqlite3.DatabaseError as error:
             raise PlanKGError(f"cannot open the SQLite store {path}: {error}") from None
@@ -90,8 +92,9 @@ class SqliteStore:
                 self._delete_all()
             db.execute("INSERT OR REPLACE INTO meta VALUES ('starter', '0')")
             fresh = not db.execute("SELECT EXISTS (SELECT 1 FROM concept)").fetchone()[0]
-            if fresh:  # one sorted build at the end is faster than inserting into the index row by row
+            if fresh:  # one sorted build at the end is faster than inserting into the indexes row by row
                 db.execute("DROP INDEX concept_by_text")
+                db.execute("DROP INDEX edge_by_tail")
             ids = _ConceptIds(db, fresh)
             relations = dict(db.execute("SELECT name, id FROM relation"))
             # Staged without an index, then merged in key order: sorted inserts into the key's B-tree are
@@ -132,6 +135,7 @@ class SqliteStore:
             db.execute("DROP TABLE temp.staged")
             if fresh:
                 db.execute(_CONCEPT_INDEX)
+                db.execute(_TAIL_INDEX)
         return ImportCounts(received, imported)
 
     def subgraph(self, seeds, relations=None, hops=1, top_k=10, min_weight=0.0):
@@ -155,6 +159,24 @@ class SqliteStore:
             return self._db.execute(sql, (*frontier, *relations, min_weight, top_k)).fetchall()
 
         return expand(seeds, hops, one_hop)
+
+    def incoming(self, concepts, relations=None, top_k=10, min_weight=0.0):
+        concepts = check_subgraph_args(concepts, 1, top_k)
+        relations = list(dict.fromkeys(relations or []))
+        relation_filter = (
+            f"AND e.relation IN (SELECT id FROM relation WHERE name IN ({', '.join('?' * len(relations))}))"
+            if relations
+            else ""
+        )
+        sql = (
+            "SELECT h.text, r.name, t.text, e.weight FROM edge AS e "
+            "JOIN concept AS h ON h.id = e.head JOIN relation AS r ON r.id = e.relation "
+            "JOIN concept AS t ON t.id = e.tail "
+            f"WHERE e.tail = (SELECT id FROM concept WHERE text = ?) {relation_filter} AND e.weight >= ? "
+            "ORDER BY e.weight DESC, r.name, h.text LIMIT ?"
+        )
+        return gather_incoming(concepts, lambda concept: self._db.execute(
+            sql, (concept, *relations, min_weight, top_k)).fetchall())
 
     def _existing(self, texts: list[str]) -> set[str]:
         found: set[str] = set()
@@ -248,7 +270,8 @@ def starter_graph_path():
 def _install_starter(path: Path) -> None:
     """Put the starter graph at ``path``: built once per version of it into the cache, then copied."""
     data = starter_graph_path().read_bytes()
-    key = hashlib.sha256(data + SCHEMA_VERSION.encode()).hexdigest()[:16]
+    # The key names what the built copy holds: the data, the schema, the tail index (a copy from before it lacks it).
+    key = hashlib.sha256(data + SCHEMA_VERSION.encode() + _TAIL_INDEX.encode()).hexdigest()[:16]
     built = config.cache_dir("starter-graph") / f"starter-{key}.sqlite"
     if not built.exists():
         from plan_kg.kg.conceptnet import ConceptNetReader

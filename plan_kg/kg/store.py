@@ -13,6 +13,11 @@ Subgraph semantics, the same in every store (the conformance suite checks it):
 - The result lists, seed by seed in the given order, hop 1's kept edges in rank order, then hop 2's, ...;
   each Edge carries ``hop`` (1..hops) and ``seed`` (the normalized seed). The same edge can appear under
   two seeds.
+
+``incoming`` reads the other way, one hop: for each concept (normalized, repeats and unknown ones giving
+nothing) the ``top_k`` edges whose TAIL it is, by weight, ties by relation, then head, ascending; each Edge
+carries ``hop`` 1 and ``seed`` the concept. The useful knowledge often points at the task:
+``CapableOf(iron, press clothe)``, ``UsedFor(sofa, watch tv)``.
 """
 
 from collections.abc import Iterable, Iterator, Sequence
@@ -57,6 +62,10 @@ class GraphStore(Protocol):
     ) -> list[Edge]:
         """The edges around ``seeds``, as the module docstring defines."""
 
+    def incoming(self, concepts: Sequence[str], relations: Sequence[str] | None = None, top_k: int = 10,
+                 min_weight: float = 0.0) -> list[Edge]:
+        """The edges into ``concepts``, as the module docstring defines."""
+
     def find_concepts(self, texts: Sequence[str]) -> dict[str, str | None]:
         """Each text (as given) -> the stored concept it maps to, or None (see ``concepts.candidates``)."""
 
@@ -79,6 +88,11 @@ def check_subgraph_args(seeds, hops: int, top_k: int) -> list[str]:
     if top_k < 1:
         raise PlanKGError(f"top_k must be at least 1, not {top_k}")
     return list(dict.fromkeys(s for s in (normalize(seed) for seed in seeds) if s))
+
+
+def gather_incoming(concepts: list[str], one_concept) -> list[Edge]:
+    """The edges into each concept in turn; ``one_concept(concept) -> [(head, relation, tail, weight)]``."""
+    return [Edge(h, r, t, w, 1, concept) for concept in concepts for h, r, t, w in one_concept(concept)]
 
 
 def normalized_rows(edges: Iterable) -> Iterator[tuple[str, str, str, float]]:
