@@ -8,6 +8,7 @@ exemplars are written by hand for plan-kg (not taken from any evaluation task), 
 
 import json
 from dataclasses import dataclass, field
+from functools import lru_cache
 from importlib.resources import files
 from pathlib import Path
 
@@ -37,8 +38,19 @@ Step 4: let the tea cool, then pour it over a glass full of ice
 Step 5: Done"""
 
 
-# VirtualHome's rooms, as RobotHow's steps name them ("walk to living_room").
-ROBOTHOW_ROOMS = ("bathroom", "bedroom", "dining_room", "home_office", "kitchen", "living_room")
+@lru_cache(maxsize=1)
+def room_index() -> dict:
+    """The rooms of the shipped VirtualHome scenes and where each object class stands in them
+    (``plan_kg/data/rooms.json``, built by scripts/build_room_index.py)."""
+    return json.loads((files("plan_kg") / "data" / "rooms.json").read_text(encoding="utf-8"))
+
+
+def walked_rooms(programs: tuple[Example, ...], rooms: list[str]) -> tuple[str, ...]:
+    """The ``rooms`` the domain's programs walk to, as its steps spell them (RobotHow's walk to the home office
+    and the dining room, never to the scenes' kitchen or living room)."""
+    targets = {"_".join(step.lower().split()[2:]) for program in programs for step in program.steps
+               if step.lower().startswith("walk to ")}
+    return tuple(room for room in rooms if room in targets)
 
 
 @dataclass(frozen=True)
@@ -89,7 +101,8 @@ def robothow(steps_file=None, steps=None) -> Domain:
     # The package's data files are real files (package-data; no zip install), so a Path reads them.
     source = steps_file or Path(str(files("plan_kg") / "data" / "robothow-actions.json"))
     programs = read_programs(Path(str(files("plan_kg") / "data" / "robothow-programs.json.gz")))
-    return Domain("robothow", tuple(steps or read_steps(source)), programs=programs, rooms=ROBOTHOW_ROOMS)
+    rooms = walked_rooms(programs, room_index()["rooms"])
+    return Domain("robothow", tuple(steps or read_steps(source)), programs=programs, rooms=rooms)
 
 
 def wikihow(steps_file=None, steps=None) -> Domain:

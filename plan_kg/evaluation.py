@@ -38,6 +38,7 @@ class Options:
     backend: str | None = None
     model: str | None = None
     jobs: int = 1  # worker processes planning at once (see plan_kg.workers)
+    unseen: float | None = None  # keep pool tasks at least this similar to the task (and copies of it) out
     backend_options: dict = field(default_factory=dict)  # the backend's own (plan_kg.plugins.backend_options)
     settings: dict = field(default_factory=dict)  # the planner's settings (-o), under every plan planner
 
@@ -93,7 +94,7 @@ class EvaluationContext:
         from plan_kg.retrieval import Pool
 
         if self._pool is None:
-            self._pool = Pool(self.dataset.programs(), self.translator())
+            self._pool = Pool(self.dataset.programs(), self.translator(), unseen=self.options.unseen)
         return self._pool
 
     def plan_planner(self):
@@ -178,6 +179,8 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
         meta["backend_options"] = options.backend_options
     if options.settings:
         meta["settings"] = options.settings
+    if options.unseen is not None:
+        meta["unseen"] = options.unseen
     _check_run(out, meta)
     path = out / "plans.jsonl"
     records = _read_records(path)

@@ -14,7 +14,6 @@ weight, which on a graph of equal weights says nothing, so relevance is decided 
 """
 
 import re
-from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,34 +105,21 @@ PROCEDURAL = frozenset({"HasPrerequisite", "HasSubevent", "HasFirstSubevent", "H
 STATE_VERBS = frozenset({"have", "be", "get", "need", "want", "own", "feel", "like", "love", "know"})
 
 
-def room_of(text: str, rooms: tuple[str, ...]) -> str | None:
-    """The domain room a ConceptNet place names, if any: "in live room", "livingroom", "living-room" ->
-    "living_room" (ConceptNet-100K is lemmatised: "living" became "live")."""
+def room_named(text: str, rooms: tuple[str, ...]) -> str | None:
+    """The domain room a place text names, as the domain spells it: "in the bedroom", "Home office" ->
+    bedroom, home_office. Only the words differ in form, never the room: ConceptNet's "live room" is no room of
+    RobotHow's, whose programs watch television in the home office."""
     words = [w for w in re.split(r"[\s_-]+", text.lower()) if w and w not in ("in", "the", "a", "your", "my")]
-    key = "".join("living" if w == "live" else w for w in words)
-    for room in rooms:
-        name = room.replace("_", "").lower()
-        if key in (name, name + "s"):
-            return room
-    return None
+    key = "_".join(words)
+    return next((room for room in rooms if key in (room, room + "s")), None)
 
 
 def actionable(edge: Edge, rooms: tuple[str, ...]) -> bool:
     """Whether an edge gives hints a domain can act on: a location that is one of its rooms, or a procedural
     tail that reads as an action (two words or more, not a state such as "have tv" or "be near tv")."""
     if edge.relation == "AtLocation" and rooms:
-        return room_of(edge.tail, rooms) is not None
+        return room_named(edge.tail, rooms) is not None
     if edge.relation in PROCEDURAL:
         words = edge.tail.split()
         return len(words) >= 2 and words[0] not in STATE_VERBS
     return True
-
-
-def task_room(edges: list[Edge], seeds: list[str], rooms: tuple[str, ...]) -> tuple[str | None, dict[str, int]]:
-    """The room the seeds' AtLocation edges name most often (at least twice, and more than any other)."""
-    votes = Counter(room for e in edges if e.relation == "AtLocation" and e.head in seeds
-                    for room in [room_of(e.tail, rooms)] if room)
-    ranked = votes.most_common(2)
-    if ranked and ranked[0][1] >= 2 and (len(ranked) == 1 or ranked[0][1] > ranked[1][1]):
-        return ranked[0][0], dict(votes)
-    return None, dict(votes)

@@ -19,6 +19,7 @@ from plan_kg import parsing
 from plan_kg.datasets import Example
 from plan_kg.domains import Domain
 from plan_kg.execution.scenes import Scenes, shipped_scene
+from plan_kg.objects import DomainObjects
 from plan_kg.protocols import Backend, GraphStore, RelationOperator, Translator
 from plan_kg.retrieval import Pool
 from plan_kg.settings import SelectorClasses, Settings
@@ -50,6 +51,7 @@ class Plan:
 
 
 _admissible: dict[tuple[Domain, str, str], AdmissibleSteps] = {}
+_objects: dict[tuple[Domain, str, str], DomainObjects] = {}
 
 
 def admissible_steps(domain: Domain, translator: Translator) -> AdmissibleSteps:
@@ -58,6 +60,13 @@ def admissible_steps(domain: Domain, translator: Translator) -> AdmissibleSteps:
     if key not in _admissible:
         _admissible[key] = AdmissibleSteps(domain.steps or (), translator)
     return _admissible[key]
+
+
+def domain_objects(domain: Domain, translator: Translator) -> DomainObjects:
+    key = (domain, translator.name, translator.model_id)
+    if key not in _objects:
+        _objects[key] = DomainObjects(domain.steps or (), domain.programs, translator)
+    return _objects[key]
 
 
 class Planner:
@@ -95,6 +104,10 @@ class Planner:
         if self._pool is None:
             self._pool = Pool(list(self.domain.programs), self.translator)
         return self._pool
+
+    def objects(self) -> DomainObjects:
+        """The objects of the domain's steps, read once per process."""
+        return domain_objects(self.domain, self.translator)
 
     def plan(self, task: str, *, programs: list[Example] | None = None, voters: list[Example] | None = None,
              exemplar: str | None = None, accept: Accept | None = None, environment=None,

@@ -69,6 +69,7 @@ class Admissible(Protocol):
     """An admissible step set with its embeddings (``plan_kg.translate.AdmissibleSteps``)."""
 
     steps: list[str]
+    vectors: np.ndarray  # one L2-normalized row per step
     translator: Translator
 
     def match(self, texts: Sequence[str]) -> list[Match]: ...
@@ -89,6 +90,8 @@ class StepContext:
     done: str = "Done"
     threshold: float = 0.7
     seed: int | None = 0
+    objects: list[str] = field(default_factory=list)  # the steps of the task's objects (plan_kg.stages.grounding)
+    goals: list[str] = field(default_factory=list)  # the steps that achieve the task
     memo: dict = field(default_factory=dict)  # a selector's per-plan state (its shortlist)
 
 

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
+from plan_kg.consensus import agreement, most_agreed, overlap_f1
 from plan_kg.datasets import Example, format_program, parse_program
 from plan_kg.errors import PlanKGError
 from plan_kg.translate import cached_embeddings
@@ -24,27 +25,66 @@ def check_retrieve_by(by: str) -> None:
         raise PlanKGError(f"unknown retrieve_by {by!r}; choose from: {', '.join(RETRIEVE_BY)}")
 
 
-class Pool(Generic[E]):
-    """Human programs by task, with task embeddings for retrieval."""
+def same_task(name: str) -> str:
+    """A task name as evaluation compares them: names that differ only in case or spacing are one task."""
+    return " ".join(name.lower().split())
 
-    def __init__(self, programs: Sequence[E], translator):
+
+class Pool(Generic[E]):
+    """Human programs by task, with task embeddings for retrieval.
+
+    ``unseen`` (evaluation's ``--unseen COS``) keeps out of every answer for a task each pool task whose name is
+    at least COS similar to it, and each program nearly equal to its reference: what a user outside the pool
+    gets. A task's program is its first, or with ``pick="medoid"`` the one that agrees most with its others."""
+
+    def __init__(self, programs: Sequence[E], translator, unseen: float | None = None):
         self.programs: dict[str, list[E]] = defaultdict(list)
         for program in programs:
             self.programs[program.task].append(program)
         self.tasks = list(self.programs)
         self.translator = translator
+        self.unseen = unseen
         self.vectors: dict[str, Any] = {}  # by what is embedded: "task" (the name) or "program" (its text)
+        self._medoids: dict[str, E] = {}
 
-    def nearest(self, example: Example, k: int = 1, exclude_own: bool = True, by: str = "task") -> list[E]:
-        """The first program of each of the ``k`` tasks most similar to ``example.task``: never its own (nor
-        those it was made from) unless ``exclude_own`` is off, as for a user's task. ``by`` "task" compares
-        the task with the pool's task names, "program" with each task's program text (name and steps)."""
+    def nearest(self, example: Example, k: int = 1, exclude_own: bool = True, by: str = "task",
+                pick: str = "first") -> list[E]:
+        """The program of each of the ``k`` tasks most similar to ``example.task``: never its own (nor those it
+        was made from) unless ``exclude_own`` is off, as for a user's task. ``by`` "task" compares the task with
+        the pool's task names, "program" with each task's program text (name and steps)."""
         if not self.tasks or k < 1:
             return []
-        excluded = {task.lower() for task in example.source_tasks} if exclude_own else set()
-        scores = self.embedded(by) @ self.translator.embed([example.task])[0]
-        ranked = [i for i in scores.argsort()[::-1] if self.tasks[i].lower() not in excluded]
-        return [self.programs[self.tasks[i]][0] for i in ranked[:k]]
+        excluded = {same_task(task) for task in example.source_tasks} if exclude_own else set()
+        query = self.translator.embed([example.task])[0]
+        if exclude_own and self.unseen is not None:
+            close = self.embedded("task") @ query >= self.unseen
+            excluded |= {same_task(task) for task, near in zip(self.tasks, close, strict=True) if near}
+        scores = self.embedded(by) @ query
+        found: list[E] = []
+        for i in scores.argsort()[::-1]:
+            task = self.tasks[i]
+            if same_task(task) in excluded:
+                continue
+            programs = self.programs[task]
+            if exclude_own and self.unseen is not None:
+                programs = [p for p in programs if not near_copy(p.steps, example.steps)]
+            if programs:
+                found.append(self.medoid(task, programs) if pick == "medoid" else programs[0])
+            if len(found) == k:
+                break
+        return found
+
+    def medoid(self, task: str, programs: list[E]) -> E:
+        """The program of ``task`` with the highest mean ROUGE-1 F1 against its others (the first wins a tie)."""
+        if len(programs) < 3:
+            return programs[0]
+        key = task if programs == self.programs[task] else None
+        if key is not None and key in self._medoids:
+            return self._medoids[key]
+        chosen = programs[most_agreed(agreement([list(p.steps) for p in programs]))]
+        if key is not None:
+            self._medoids[key] = chosen
+        return chosen
 
     def texts(self, by: str) -> list[str]:
         """What retrieval ``by`` compares the task with: the task names, or each task's (first) program."""
@@ -66,6 +106,14 @@ class Pool(Generic[E]):
             if program.steps != example.steps:
                 return program.steps
         return None
+
+
+NEAR_COPY = 0.9  # ROUGE-1 F1 of a program's words with the reference at which it counts as a copy of it
+
+
+def near_copy(steps: Sequence[str], reference: Sequence[str]) -> bool:
+    """Whether a program's steps nearly equal the reference ("Sit" and "Sit in chair" have the same one)."""
+    return bool(reference) and overlap_f1(list(steps), list(reference)) >= NEAR_COPY
 
 
 def read_programs(path: str | Path) -> tuple[Example, ...]:

@@ -31,6 +31,7 @@ from plan_kg.protocols import Admissible, Choice, Scored, ScoringBackend, StepCo
 MAX_NEW_TOKENS = 24  # a step is about 8 tokens; this leaves room and bounds a runaway line
 ALTERNATIVES = 5  # nearest admissible steps the generate selector ranks for a line
 HINT_DISTANCE = 2  # a hint's place in the plan, for the score selector's tie-break (it has none in a program)
+KNOWLEDGE = ("hint", "object", "goal")  # the candidates the graph gave, not the retrieved programs
 
 
 def display(step: str) -> str:
@@ -86,6 +87,10 @@ class ScoreOptions(Options):
     length_stop: bool = option(True, "Stop at the median length of the retrieved programs.", experiment=True)
     hints_in_prompt: bool = option(False, "Show the hints on a \"Hints:\" line too, not only as candidates.",
                                    experiment=True)
+    knowledge_in_full: bool = option(True, "Score the knowledge's candidates (hints, the task's objects, goal "
+                                     "steps) in full every step, whatever their first word.", experiment=True)
+    goal_wait: int = option(3, "Steps past the programs' median length a plan may take to reach a goal step.",
+                            experiment=True)
 
     def check(self) -> None:
         if self.width < 1:
@@ -105,6 +110,8 @@ class ScoreSelector:
         self.length_stop = options.length_stop
         self.width = options.width
         self.hints_in_prompt = options.hints_in_prompt
+        self.knowledge_in_full = options.knowledge_in_full
+        self.goal_wait = options.goal_wait
 
     def shortlist(self, context: StepContext) -> list[tuple[str, str]]:
         """(admissible step, source) of every candidate, without repeats, "Done" last."""
@@ -122,8 +129,9 @@ class ScoreSelector:
             hints = context.knowledge
             if context.admissible is not None and hints:  # raw hints (an ablation) only as admissible steps
                 hints = [m.step for m in context.admissible.match(hints) if m.score >= context.threshold]
-            for hint in hints:
-                found.setdefault(hint, "hint")
+            for source, steps in (("hint", hints), ("object", context.objects), ("goal", context.goals)):
+                for step in steps:
+                    found.setdefault(step, source)
             found.pop(context.done, None)
             found[context.done] = "done"
             context.memo["shortlist"] = list(found.items())
@@ -143,7 +151,9 @@ class ScoreSelector:
         if not context.programs:
             return GenerateSelector().choose(context, steps)
         target = self.target_length(context)
-        if target is not None and len(steps) >= target:
+        # At the programs' length the plan ends, unless it has not reached a goal step yet: then it may go on.
+        reached = not context.goals or set(context.goals) & set(steps)
+        if target is not None and len(steps) >= target and (reached or len(steps) >= target + self.goal_wait):
             return Choice([], stop="length")
         shortlist = self.shortlist(context)
         if not hasattr(context.backend, "score"):
@@ -163,14 +173,16 @@ class ScoreSelector:
         # in the retrieved programs go first.
         distances = [self.distance(context, step, len(steps)) for step, _ in shortlist]
         order = sorted(range(len(texts)), key=lambda i: (-round(first[i], 3), distances[i]))
-        full = order[: self.width] + [len(texts) - 1] * (len(texts) - 1 not in order[: self.width])  # and "Done"
+        full = list(dict.fromkeys(order[: self.width] + [i for i, (_, source) in enumerate(shortlist)
+                                                         if self.knowledge_in_full and source in KNOWLEDGE]
+                                  + [len(texts) - 1]))  # and "Done"
         scored = dict(zip(full, backend.score(prompt, [texts[i] for i in full], vocabulary), strict=True))
         ranked, rest = [], []
         for i, (step, source) in enumerate(shortlist):
             repeat = -self.repeat_penalty * steps.count(step)
             if i in scored:
                 mean = sum(scored[i]) / len(scored[i])
-                bonus = self.hint_bonus if source == "hint" else 0.0
+                bonus = self.hint_bonus if source in KNOWLEDGE else 0.0
                 parts = {"source": source, "logprob": mean, "repeat": repeat}
                 ranked.append(Scored(step, mean + repeat + bonus, {**parts, "bonus": bonus} if bonus else parts))
             else:  # not scored in full: after those that were, by their first word

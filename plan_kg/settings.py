@@ -39,6 +39,9 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-consensus": {"consensus": False},
     "no-voters": {"voters": 0},
     "retrieve-by-program": {"retrieve_by": "program"},  # not an ablation: the other retrieval, measured
+    "no-task-objects": {"objects": 0},
+    "no-goal-steps": {"goal_steps": False},
+    "no-object-consensus": {"keep_objects": False},
 }
 
 SelectorClasses = Mapping[str, Any]  # selector name -> its class, whose ``options`` is its Options class
@@ -50,6 +53,7 @@ class Settings:
 
     subgraph: stages.subgraph.Settings = stages.subgraph.Settings()
     adaption: stages.adaption.Settings = stages.adaption.Settings()
+    grounding: stages.grounding.Settings = stages.grounding.Settings()
     knowledge_translation: stages.knowledge_translation.Settings = stages.knowledge_translation.Settings()
     exemplar_retrieval: stages.exemplar_retrieval.Settings = stages.exemplar_retrieval.Settings()
     execution: stages.execution.Settings = stages.execution.Settings()

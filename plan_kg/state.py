@@ -18,6 +18,7 @@ from plan_kg.knowledge import AdaptedEdge
 if TYPE_CHECKING:
     from plan_kg.domains import Domain
     from plan_kg.execution.checker import StepChecker
+    from plan_kg.objects import DomainObjects
     from plan_kg.protocols import Admissible, Backend, GraphStore, RelationOperator, StepSelector, Translator
     from plan_kg.retrieval import Pool
     from plan_kg.steps import StepLoopResult
@@ -53,11 +54,14 @@ class PlanState:
     seeds: list[str] = field(default_factory=list)  # subgraph
     subgraph: list[Edge] = field(default_factory=list)  # subgraph: every edge the store returned
     edges: list[AdaptedEdge] = field(default_factory=list)  # adaption: the kept edges, best first
-    room: str | None = None  # adaption: the domain room the graph places the task in
-    room_votes: dict[str, int] = field(default_factory=dict)  # adaption
+    room: str | None = None  # grounding: the domain room the task's objects stand in
+    room_votes: dict[str, float] = field(default_factory=dict)  # grounding: each room's share of them
     procedural: list[str] = field(default_factory=list)  # knowledge_translation: P_G
     skipped_relations: dict[str, int] = field(default_factory=dict)  # knowledge_translation: edges with no operator
     hints: list[str] = field(default_factory=list)  # knowledge_translation: P^_G, the admissible hints
+    objects: list[str] = field(default_factory=list)  # grounding: the task's objects, as the domain names them
+    object_steps: list[str] = field(default_factory=list)  # grounding: their steps, candidates every step
+    goals: list[str] = field(default_factory=list)  # grounding: the steps that achieve the task
     checker: StepChecker | None = None  # execution
     written: StepLoopResult | None = None  # selection: the model's plan and each step's candidates
     steps: list[str] = field(default_factory=list)  # selection, then consensus: the plan
@@ -81,6 +85,9 @@ class PlanState:
             "skipped_relations": self.skipped_relations,
             "procedural_prompt": self.procedural,
             "admissible_prompt": self.hints,
+            "objects": self.objects,
+            "object_steps": self.object_steps,
+            "goals": self.goals,
             "room": self.room,
             "room_votes": self.room_votes,
             "exemplars": [program.task for program in self.programs or []],
@@ -110,3 +117,5 @@ class Parts(Protocol):
     def admissible(self) -> Admissible | None: ...
 
     def pool(self) -> Pool: ...
+
+    def objects(self) -> DomainObjects: ...

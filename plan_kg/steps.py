@@ -76,6 +76,8 @@ def write_plan(
     accept: Callable[[str, list[str]], bool] | None = None,
     skip_loops: bool = False,
     distinct: bool = False,
+    object_steps: list[str] | None = None,
+    goals: list[str] | None = None,
     on_step: Callable[[StepLoopResult], None] | None = None,
 ) -> StepLoopResult:
     """Write a plan step by step; ``admissible=None`` keeps the generated text (an open domain).
@@ -83,10 +85,12 @@ def write_plan(
     ``selector`` defaults to the paper's (generate and translate). ``accept(step, steps)`` may refuse a
     ranked step (an executor that cannot carry it out); the next one is taken, and the plan stops when the
     selector's whole ranking is refused. ``skip_loops``: a ranked step that would go round is passed over.
-    ``distinct``: the chosen step, if already in the plan, ends it. ``on_step(written)`` is told of each step taken.
+    ``distinct``: the chosen step, if already in the plan, ends it. ``object_steps`` and ``goals`` (the grounded
+    knowledge) are the selector's to use. ``on_step(written)`` is told of each step taken.
     """
     selector = selector or GenerateSelector()
-    context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed)
+    context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed,
+                          list(object_steps or []), list(goals or []))
     written = StepLoopResult()
     while len(written.steps) < max_steps:
         started = time.perf_counter()

@@ -36,6 +36,9 @@ def evaluate(
     option: Annotated[list[str] | None, typer.Option(
         "--option", "-o", metavar="KEY VALUE", help=OPTION_HELP)] = None,
     jobs: int = typer.Option(1, help="Plan in N worker processes at once (each loads the model once, one thread)."),
+    unseen: float = typer.Option(None, help="The unseen-task setting: keep out of the pool (exemplars, voters, "
+                                 "nearest-task, ...) every task whose name is at least this cosine-similar to the "
+                                 "task under test, and every program nearly equal to its reference."),
     json_output: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Evaluate planners on RobotHow or WikiHow with the paper's metrics (--ablation adds plan-<ablation>)."""
@@ -48,10 +51,12 @@ def evaluate(
         raise PlanKGError("--limit must be at least 1")
     if jobs < 1:
         raise PlanKGError("--jobs must be at least 1")
+    if unseen is not None and not 0 < unseen <= 1:
+        raise PlanKGError("--unseen must be a cosine in (0, 1]")
     settings, backend_options = split_options(option)
     options = Options(dataset=dataset, out=out, data_dir=data, setting=setting, limit=limit, seed=seed,
-                      constructed=constructed, backend=backend, model=model, jobs=jobs, settings=settings,
-                      backend_options=backend_options)
+                      constructed=constructed, backend=backend, model=model, jobs=jobs, unseen=unseen,
+                      settings=settings, backend_options=backend_options)
     if planner:
         options.planners = list(planner)
     if ablation:

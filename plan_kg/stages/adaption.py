@@ -3,14 +3,13 @@
 below the edge threshold are dropped, and the best ``top_k`` edges are kept, covering at most
 ``concept_ratio`` x (words in the task) concepts. Without adaption, edges are ranked by stored weight alone.
 
-With the domain's knowledge (``domain_hints``), only edges the domain can act on are kept, and the room the
-seeds' AtLocation edges name most becomes the room the plan opens in.
+With the domain's knowledge (``domain_hints``), only edges the domain can act on are kept.
 """
 
 from dataclasses import dataclass
 
 from plan_kg.errors import PlanKGError
-from plan_kg.knowledge import RETRIEVAL_WIDTH, actionable, adapt, by_weight, concept_budget, select, task_room
+from plan_kg.knowledge import actionable, adapt, by_weight, concept_budget, select
 from plan_kg.options import Options, option
 from plan_kg.state import Parts, PlanState
 
@@ -22,7 +21,7 @@ class Settings(Options):
     edge_threshold: float = option(0.6, "Least adapted weight of a kept edge.")
     top_k: int = option(10, "Edges kept after adaption.")
     concept_ratio: int = option(3, "Distinct concepts kept per word of the task.")
-    domain_hints: bool = option(True, "Only hints the domain can act on; the room the graph places the task in.",
+    domain_hints: bool = option(True, "Only hints the domain can act on; the room the task's objects are in.",
                                 experiment=True)
 
     def check(self) -> None:
@@ -40,6 +39,3 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     if s.domain_hints:
         ranked = [a for a in ranked if actionable(a.edge, rooms)]
     state.edges = select(ranked, s.top_k, concept_budget(state.task, s.concept_ratio))
-    if rooms and state.seeds:
-        places = parts.store.subgraph(state.seeds, relations=["AtLocation"], hops=1, top_k=4 * RETRIEVAL_WIDTH)
-        state.room, state.room_votes = task_room(places, state.seeds, rooms)

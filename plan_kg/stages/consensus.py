@@ -19,6 +19,8 @@ class Settings(Options):
                              "most with the rest.", experiment=True)
     voters: int = option(5, "Programs nearest the task by their text that vote in the consensus (those not in "
                          "the prompt).")
+    keep_objects: bool = option(True, "A retrieved program that names none of the task's objects cannot replace a "
+                                "plan that names one.", experiment=True)
 
     def check(self) -> None:
         if self.voters < 0:
@@ -43,7 +45,16 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     model = state.steps
     candidates = [model] + [as_steps(program) for program in state.programs]
     scores = agreement(candidates, [as_steps(voter) for voter in state.voters or []])
-    chosen = most_agreed(scores)
+    eligible = list(range(len(candidates)))
+    if s.keep_objects and state.objects:
+        objects, vocabulary = set(state.objects), parts.objects()
+
+        def names_one(steps: list[str]) -> bool:
+            return any(vocabulary.object_of_step(step) in objects for step in steps)
+
+        if names_one(model):
+            eligible = [i for i in eligible if i == 0 or names_one(candidates[i])]
+    chosen = eligible[most_agreed([scores[i] for i in eligible])]
     state.steps = candidates[chosen]
     state.consensus = Consensus(["model"] + [p.task for p in state.programs], scores,
                                 [voter.task for voter in state.voters or []],

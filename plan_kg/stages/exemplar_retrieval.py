@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 
 from plan_kg.datasets import Example
 from plan_kg.errors import PlanKGError
-from plan_kg.knowledge import room_of
+from plan_kg.knowledge import room_named
 from plan_kg.options import Options, option
 from plan_kg.retrieval import RETRIEVE_BY, check_retrieve_by
 from plan_kg.selectors import display, programs_prompt
@@ -40,7 +40,7 @@ def opening_in(program: Example, room: str, rooms: tuple[str, ...]) -> Example:
     """``program`` opening with a walk to ``room`` where it opens with a walk to another room: the graph says
     where the task happens, the retrieved program how it goes."""
     first = program.steps[0] if program.steps else ""
-    if first.lower().startswith("walk to ") and room_of(first[len("walk to "):], rooms) not in (None, room):
+    if first.lower().startswith("walk to ") and room_named(first[len("walk to "):], rooms) not in (None, room):
         return replace(program, steps=[display(f"walk to {room}"), *program.steps[1:]])
     return program
 

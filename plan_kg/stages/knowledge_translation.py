@@ -4,7 +4,7 @@ translated to its nearest admissible step (``plan_kg.translate``), P^_G: the hin
 structuring the raw concept nodes are the hints; without the translation, P_G is.
 
 With the domain's knowledge, a hint whose nearest step is below the threshold is dropped (it is not that step),
-and the walk to the graph's room goes first.
+and the walk to the task's room (``grounding``) goes first.
 """
 
 from dataclasses import dataclass

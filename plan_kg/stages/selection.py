@@ -54,6 +54,8 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         accept=state.accept,
         skip_loops=s.skip_loops,
         distinct=s.stop_on_repeat and parts.domain.distinct_steps,
+        object_steps=state.object_steps,
+        goals=state.goals,
         on_step=on_step,
     )
     state.steps = list(state.written.steps)

@@ -1,0 +1,113 @@
+"""Stage ``grounding``: the knowledge as the domain's own steps, beyond the hints.
+
+- **The task's objects** (``objects``): the objects the task names, then those the graph links it to (the
+  tails of the seeds' UsedFor, AtLocation and CapableOf edges, and the heads of the UsedFor and CapableOf edges
+  that point at a seed: ``CapableOf(iron, press clothe)``, ``UsedFor(sofa, watch tv)``), each mapped onto the
+  domain's objects (``plan_kg.objects``) and ranked by meaning. Their steps ("find iron", "switch on iron")
+  become candidates the selector scores in full every step.
+- **The goal steps** (``goal_steps``): the step that achieves the task: the task's own words and its verb phrase
+  translated, and the graph's HasLastSubevent of them, when the translation is close and its verb says
+  something (no mere approach, "walk to", "find"). The length stop waits for one.
+- **The room** (with ``domain_hints``): the domain room the task's objects stand in, by the domain's scenes;
+  the retrieved programs' opening walk goes there, where they open with one.
+"""
+
+from dataclasses import dataclass
+
+from plan_kg.domains import room_index
+from plan_kg.errors import PlanKGError
+from plan_kg.objects import APPROACH
+from plan_kg.options import Options, option
+from plan_kg.state import Parts, PlanState
+
+OBJECT_RELATIONS = ("UsedFor", "AtLocation", "CapableOf")  # whose tails name things the task uses
+POINTING_AT = ("UsedFor", "CapableOf")  # whose heads, pointing at the task, are what does it
+INCOMING = 20  # edges read into each seed
+GOALS = 2
+GOAL_FLOOR = 0.8  # least cosine of a goal step to the text it translates
+ROOM_MAJORITY = 2 / 3  # the share of the objects' votes a room needs to be the task's
+
+
+@dataclass(frozen=True)
+class Settings(Options):
+    objects: int = option(3, "The task's objects whose steps are candidates every step (0: none).")
+    goal_steps: bool = option(True, "Find the step that achieves the task; the length stop waits for it.",
+                              experiment=True)
+
+    def check(self) -> None:
+        if self.objects < 0:
+            raise PlanKGError("objects must be 0 or more")
+
+
+def run(state: PlanState, settings, parts: Parts) -> None:
+    s: Settings = settings.grounding
+    admissible = parts.admissible()
+    if not settings.subgraph.knowledge or admissible is None:
+        return
+    if s.objects:
+        state.objects = task_objects(state, parts, s.objects, settings.adaption.cosine_threshold)
+        vocabulary = parts.objects()
+        state.object_steps = list(dict.fromkeys(step for name in state.objects for step in vocabulary.steps_for(name)))
+    if settings.adaption.domain_hints and parts.domain.rooms:
+        state.room, state.room_votes = room_of_objects(state.objects, parts.domain.rooms)
+    if s.goal_steps and parts.objects().usable:
+        state.goals = goal_steps(state, parts, settings.selection.threshold)
+
+
+def task_objects(state: PlanState, parts: Parts, most: int, floor: float) -> list[str]:
+    """The domain objects of the task's own words first, then the graph's, most relevant to the task first
+    (those less than ``floor`` similar to it left out)."""
+    vocabulary = parts.objects()
+    if not vocabulary.usable:
+        return []
+    words = [word for entity in state.entities for word in entity.split()]
+    own = [name for name in vocabulary.objects_of(list(dict.fromkeys(state.entities[1:] + words))) if name]
+    linked = [e.tail for e in state.subgraph if e.hop == 1 and e.relation in OBJECT_RELATIONS]
+    if state.seeds:
+        pointing = parts.store.incoming(state.seeds, relations=POINTING_AT, top_k=INCOMING)
+        linked += [e.head for e in pointing]
+    graph = [name for name in vocabulary.objects_of(list(dict.fromkeys(linked))) if name and name not in own]
+    graph = list(dict.fromkeys(graph))
+    if graph:  # by meaning: the cosine of the object's name and the task, as adaption ranks edges
+        vectors = parts.translator.embed([state.task, *(name.replace("_", " ") for name in graph)])
+        relevance = dict(zip(graph, (vectors[1:] @ vectors[0]).tolist(), strict=True))
+        graph = sorted((name for name in graph if relevance[name] >= floor), key=lambda name: -relevance[name])
+    return list(dict.fromkeys(own + graph))[:most]
+
+
+def room_of_objects(objects: list[str], rooms: tuple[str, ...]) -> tuple[str | None, dict[str, float]]:
+    """The domain room the task's objects stand in, by the scenes (``plan_kg.domains.room_index``): each object's
+    share of its instances in each room, summed; a room is the task's only with ``ROOM_MAJORITY`` of the votes."""
+    where = room_index()["objects"]
+    votes: dict[str, float] = {}
+    for name in objects:
+        counts = {room: count for room, count in where.get(name, {}).items() if room in rooms}
+        for room, count in counts.items():
+            votes[room] = votes.get(room, 0.0) + count / sum(counts.values())
+    best = max(votes, key=lambda room: votes[room], default=None)
+    if best is None or votes[best] < ROOM_MAJORITY * sum(votes.values()):
+        return None, votes
+    return best, votes
+
+
+def goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:
+    """The admissible steps that achieve the task, best first: the nearest to the task's words, its verb phrase or
+    the graph's last subevent of them, at least ``GOAL_FLOOR`` similar, whose verb says something (not an
+    approach, nor a verb the domain admits for nearly everything, unless the task itself says it: "wash hands")."""
+    admissible, vocabulary = parts.admissible(), parts.objects()
+    assert admissible is not None
+    own = state.entities[:2]
+    last = [e.tail for e in state.subgraph if e.hop == 1 and e.relation == "HasLastSubevent" and e.head in own]
+    texts = list(dict.fromkeys(own + last))
+    similarity = parts.translator.embed(texts) @ admissible.vectors.T
+    found: dict[str, float] = {}
+    for text, row in zip(texts, similarity, strict=True):
+        for i in row.argsort()[::-1]:
+            if row[i] < max(floor, GOAL_FLOOR):
+                break
+            step = admissible.steps[i]
+            verb = vocabulary.verb_of_step(step)
+            if f" {verb} " in f" {text} " or (verb not in APPROACH and not vocabulary.universal(verb)):
+                found.setdefault(step, float(row[i]))
+                break
+    return sorted(found, key=lambda step: -found[step])[:GOALS]
