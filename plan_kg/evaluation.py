@@ -184,7 +184,7 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
     todo = [(name, example) for name in names for example in examples
             if (name, example.id) not in records or records[(name, example.id)].get("error") is not None]
     if todo:
-        _check_metrics(metrics)
+        _check_metrics(metrics, dataset.name)
     with path.open("a", encoding="utf-8") as sink:
 
         def keep(record: dict) -> None:
@@ -211,7 +211,7 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
                 keep(_run_one(name, example, planners))
     if progress:
         progress(len(todo), len(todo), "scoring")
-    if _score(list(records.values()), metrics):
+    if _score(list(records.values()), metrics, dataset.name):
         _rewrite(path, records)
     return write_results(out, options, names, examples, records, list(metrics))
 
@@ -228,11 +228,11 @@ def _worker_task(planners: EvaluationContext, task: tuple[str, Example]) -> dict
     return _run_one(*task, planners)
 
 
-def _check_metrics(metrics: dict) -> None:
+def _check_metrics(metrics: dict, domain: str | None = None) -> None:
     # A missing package or model should stop the run at once, not fail every task.
     for name, metric in metrics.items():
         try:
-            call(metric, [["walk to kitchen"]], [["walk to kitchen"]], ["Cook"])
+            call(metric, [["walk to kitchen"]], [["walk to kitchen"]], ["Cook"], domain)
         except Exception as error:
             raise PlanKGError(f"metric {name!r} cannot run: {type(error).__name__}: {error}") from None
 
@@ -253,7 +253,7 @@ def _run_one(name: str, example: Example, planners: EvaluationContext) -> dict:
     return record
 
 
-def _score(records: list[dict], metrics: dict) -> bool:
+def _score(records: list[dict], metrics: dict, domain: str | None = None) -> bool:
     """Fill in the metrics each plan lacks, one batched call per metric (BERTScore is much faster so)."""
     changed = False
     for name, metric in metrics.items():
@@ -261,12 +261,13 @@ def _score(records: list[dict], metrics: dict) -> bool:
         if not rows:
             continue
         try:
-            values = call(metric, [r["steps"] for r in rows], [r["reference"] for r in rows], [r["task"] for r in rows])
+            values = call(metric, [r["steps"] for r in rows], [r["reference"] for r in rows], [r["task"] for r in rows],
+                          domain)
         except Exception:  # find the plan that breaks it: score one by one, record that one's error
             values = []
             for row in rows:
                 try:
-                    values.append(call(metric, [row["steps"]], [row["reference"]], [row["task"]])[0])
+                    values.append(call(metric, [row["steps"]], [row["reference"]], [row["task"]], domain)[0])
                 except Exception as error:
                     values.append(None)
                     row["error"] = f"metric {name}: {type(error).__name__}: {error}"
@@ -277,11 +278,13 @@ def _score(records: list[dict], metrics: dict) -> bool:
     return changed
 
 
-def call(metric, predictions, references, tasks):
-    """A metric's scores; one that takes ``tasks`` (the paper-format metrics score "Task: X. ...") gets them."""
-    if "tasks" in inspect.signature(metric).parameters:
-        return metric(predictions, references, tasks=tasks)
-    return metric(predictions, references)
+def call(metric, predictions, references, tasks, domain: str | None = None):
+    """A metric's scores; one that takes ``tasks`` (the paper-format metrics score "Task: X. ...") gets them, one
+    that takes ``domain`` the name of the dataset's domain (``condition_met`` reads rooms and steps in its terms)."""
+    parameters = inspect.signature(metric).parameters
+    given = {"tasks": tasks, "domain": domain}
+    return metric(predictions, references,
+                  **{name: value for name, value in given.items() if name in parameters and value is not None})
 
 
 def _rewrite(path: Path, records: dict) -> None:
@@ -349,6 +352,8 @@ LEGEND = {
     "precondition_failure": "share of plans whose first failure is a precondition the simulator refuses",
     "sbleu_paper": "S-BLEU as PLAN's code scores it: nltk unsmoothed on \"Task: X. Step 1: A.Step 2: B.\"",
     "rouge1_paper": "ROUGE-1 F of the rouge package on the same paper-format strings",
+    "condition_met": "share of plans that satisfy the condition their task names (room first, required step, "
+                     "each goal's key step; docs/counterfactual.md); tasks with none left out",
 }
 
 
