@@ -21,7 +21,7 @@ as the planner translates.
   programs holds that task (a title at cosine 0.8 or more: "wash the dishes" is its "Clean dishes" and "Do
   dishes"), the steps of those programs that few tasks use (those of at most 15% of the pool's tasks, walks to
   rooms left out): "wash plate", "rinse cup", "put plate on dishwasher", not "walk to kitchen" or "find chair".
-  RobotHow's task names often do not say what their programs do ("Turking" is typing at a computer), so the
+  RobotHow's task names often do not say what their programs do ("Turking" is working at a computer), so the
   names alone recognise few human programs; the pool does. For the shipped tasks the pool holds the reference
   programs themselves (docs/counterfactual.md says what that does to the calibration).
 

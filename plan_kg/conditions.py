@@ -12,14 +12,15 @@ state and every stage may honour it. docs/counterfactual.md lists the forms with
   tea (use the kettle)". A qualifier is not a step and stays in the task: one that opens with a preposition
   ("(for Kids)", "(or Any Other Pet)"), has no word ("(20s+)"), or, in a "How to" title, is in Title Case
   ("How to Win Your Crush (Girls)", "(Junior High)"): WikiHow's titles carry such qualifiers, its required
-  steps are in sentence case. An empty "()" is dropped.
+  steps are in sentence case. An empty "()" names no step.
 - **composite goal**: parts joined by the data set's marker "A and Task: B", always; and in plain words by
   "A, then B", "A then B", "A and then B", "A and B" (and "A, B and C") where the part after the joiner reads
-  as a task of its own. After "then" that is a part opening with a verb (the tagger's reading of it as an
-  imperative) or a capital. After "and" or a comma it must be a verb phrase: a verb the tagger reads as one
-  both alone and in the sentence, or followed by a determiner, pronoun, particle or "to" ("and wash the
-  dishes", "and take out the trash", "and go to bed"); or, in a task written in sentence case, a part that
-  opens with a capital, as the data set joins two titles ("Homework and Pet dog", "Play games and Turking").
+  as a task of its own. In a task written in sentence case, a part that opens with a capital does, as the data
+  set joins two titles ("Homework and Pet dog", "Play games and Turking"). Otherwise, after "then", a part
+  whose first word the tagger reads as a verb (tagged alone, as an imperative); after "and" or a comma, a verb
+  phrase of two words or more whose verb the tagger reads as one alone and also either in the sentence or
+  before a determiner, pronoun, particle or "to" ("and wash the dishes", "and take out the trash", "and go to
+  bed").
   One word after "and" is the same task's object ("Buy milk and bread", "Turn on TV and sit"), and two verbs
   before one object share it ("Salt and pepper the steak", "Wash and dry the dishes"). A "How to" title is one
   WikiHow article and is split only at "and Task:". Each part is parsed as a task, with its own place and step.
