@@ -193,6 +193,21 @@ def test_every_shipped_variant_parses_as_its_setting(shared, folder):
     check_settings(shared / folder, ROBOTHOW_ROOMS if folder == "robothow" else ())
 
 
+@pytest.mark.parametrize("shared_set", [False, pytest.param(True, marks=pytest.mark.shared_data)])
+def test_constructed_variants_parse_as_their_setting(request, shared_set):
+    from plan_kg.counterfactual import construct
+
+    folder = (request.getfixturevalue("shared") if shared_set else DATA) / "robothow"
+    examples = Dataset("robothow", folder).tasks()
+    for setting, kind in (("initial_configuration", "place"), ("intermediate_step", "step"),
+                          ("final_goal", "composite")):
+        for example in construct(examples, setting, seed=0):
+            condition = parse(example.task, ROBOTHOW_ROOMS)
+            assert condition.kind == kind, example.task
+            bases = [goal.base for goal in condition.goals]
+            assert bases == [squeeze(s) for s in example.sources], example.task
+
+
 @pytest.mark.shared_data
 def test_no_original_title_carries_a_condition(shared):
     from plan_kg.domains import robothow
