@@ -36,7 +36,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from plan_kg.knowledge import room_of
+from plan_kg.knowledge import room_named as domain_room
 from plan_kg.parsing import MAX_TASK_CHARS, tag
 
 # Words for a room that are not its name; each applies only where the domain has that room.
@@ -119,7 +119,7 @@ def room_named(phrase: str, rooms: Sequence[str]) -> str | None:
     alias = ROOM_ALIASES.get(" ".join(words))
     if alias in rooms:
         return alias
-    return room_of(" ".join(words), tuple(rooms)) if words else None
+    return domain_room(" ".join(words), tuple(rooms)) if words else None
 
 
 def _simple(text: str, given: str, rooms: tuple[str, ...]) -> Condition:

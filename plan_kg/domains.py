@@ -7,6 +7,7 @@ exemplars are written by hand for plan-kg (not taken from any evaluation task), 
 """
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib.resources import files
@@ -45,9 +46,22 @@ def room_index() -> dict:
     return json.loads((files("plan_kg") / "data" / "rooms.json").read_text(encoding="utf-8"))
 
 
-def walked_rooms(programs: tuple[Example, ...], rooms: list[str]) -> tuple[str, ...]:
-    """The ``rooms`` the domain's programs walk to, as its steps spell them (RobotHow's walk to the home office
-    and the dining room, never to the scenes' kitchen or living room)."""
+def nameable_rooms(steps: Sequence[str], scene_rooms: list[str]) -> tuple[str, ...]:
+    """The scenes' rooms as the domain's steps name them (the scenes' "livingroom" is the steps' living_room; where
+    the steps spell a room both ways, the spelling of words wins)."""
+    keys = {room.replace("_", "") for room in scene_rooms}
+    named: dict[str, str] = {}
+    for step in steps:
+        target = step[len("walk to "):] if step.startswith("walk to ") else ""
+        key = target.replace("_", "")
+        if key in keys and len(target) > len(named.get(key, "")):
+            named[key] = target
+    return tuple(sorted(named.values()))
+
+
+def walked_rooms(programs: Sequence[Example], rooms: tuple[str, ...]) -> tuple[str, ...]:
+    """The ``rooms`` the domain's programs walk to (RobotHow's walk to the home office and the dining room, never
+    to the kitchen or the living room that its scenes and steps also name)."""
     targets = {"_".join(step.lower().split()[2:]) for program in programs for step in program.steps
                if step.lower().startswith("walk to ")}
     return tuple(room for room in rooms if room in targets)
@@ -61,7 +75,8 @@ class Domain:
     done: str = "Done"  # the step that ends a plan
     # Human programs to retrieve exemplars from; left out of the hash, which keys the embedded step set.
     programs: tuple[Example, ...] = field(default=(), compare=False, repr=False)
-    rooms: tuple[str, ...] = ()  # the places a plan opens by walking to (as its steps name them)
+    rooms: tuple[str, ...] = ()  # the rooms its steps can walk to (as they name them)
+    walked_rooms: tuple[str, ...] = ()  # those its programs open with a walk to
     # Its programs name each step once (a WikiHow article: 2 of the 1,004 repeat one; RobotHow's programs walk
     # to a room or find a thing again), so a plan that comes back to a step has run out of its own.
     distinct_steps: bool = False
@@ -101,8 +116,9 @@ def robothow(steps_file=None, steps=None) -> Domain:
     # The package's data files are real files (package-data; no zip install), so a Path reads them.
     source = steps_file or Path(str(files("plan_kg") / "data" / "robothow-actions.json"))
     programs = read_programs(Path(str(files("plan_kg") / "data" / "robothow-programs.json.gz")))
-    rooms = walked_rooms(programs, room_index()["rooms"])
-    return Domain("robothow", tuple(steps or read_steps(source)), programs=programs, rooms=rooms)
+    steps = tuple(steps or read_steps(source))
+    rooms = nameable_rooms(steps, room_index()["rooms"])
+    return Domain("robothow", steps, programs=programs, rooms=rooms, walked_rooms=walked_rooms(programs, rooms))
 
 
 def wikihow(steps_file=None, steps=None) -> Domain:

@@ -106,12 +106,12 @@ STATE_VERBS = frozenset({"have", "be", "get", "need", "want", "own", "feel", "li
 
 
 def room_named(text: str, rooms: tuple[str, ...]) -> str | None:
-    """The domain room a place text names, as the domain spells it: "in the bedroom", "Home office" ->
-    bedroom, home_office. Only the words differ in form, never the room: ConceptNet's "live room" is no room of
-    RobotHow's, whose programs watch television in the home office."""
+    """The domain room a place text names, as the domain spells it: "in the bedroom", "Home office", "livingroom"
+    -> bedroom, home_office, living_room. Only the words differ in form, never the room: ConceptNet's
+    "live room" is no room of RobotHow's."""
     words = [w for w in re.split(r"[\s_-]+", text.lower()) if w and w not in ("in", "the", "a", "your", "my")]
-    key = "_".join(words)
-    return next((room for room in rooms if key in (room, room + "s")), None)
+    key = "".join(words)
+    return next((room for room in rooms if key in (room.replace("_", ""), room.replace("_", "") + "s")), None)
 
 
 def actionable(edge: Edge, rooms: tuple[str, ...]) -> bool:

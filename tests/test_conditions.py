@@ -14,9 +14,10 @@ from plan_kg import plugins
 from plan_kg.condition_metric import ConditionJudge
 from plan_kg.conditions import Condition, parse
 from plan_kg.datasets import Dataset, Example
-from plan_kg.domains import ROBOTHOW_ROOMS
 from plan_kg.evaluation import LEGEND, call
 from plan_kg.translate import AdmissibleSteps
+
+ROBOTHOW_ROOMS = plugins.domain("robothow").rooms  # the rooms its steps name, read from its data
 
 
 def squeeze(text):

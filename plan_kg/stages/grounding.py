@@ -48,8 +48,8 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         state.objects = task_objects(state, parts, s.objects, settings.adaption.cosine_threshold)
         vocabulary = parts.objects()
         state.object_steps = list(dict.fromkeys(step for name in state.objects for step in vocabulary.steps_for(name)))
-    if settings.adaption.domain_hints and parts.domain.rooms:
-        state.room, state.room_votes = room_of_objects(state.objects, parts.domain.rooms)
+    if settings.adaption.domain_hints and parts.domain.walked_rooms:
+        state.room, state.room_votes = room_of_objects(state.objects, parts.domain.walked_rooms)
     if s.goal_steps and parts.objects().usable:
         state.goals = goal_steps(state, parts, settings.selection.threshold)
 
