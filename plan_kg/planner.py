@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from plan_kg import parsing
+from plan_kg.conditions import Condition, parse
 from plan_kg.datasets import Example
 from plan_kg.domains import Domain
 from plan_kg.execution.scenes import Scenes, shipped_scene
@@ -24,7 +25,7 @@ from plan_kg.protocols import Backend, GraphStore, RelationOperator, Translator
 from plan_kg.retrieval import Pool
 from plan_kg.settings import SelectorClasses, Settings
 from plan_kg.stages import STAGES
-from plan_kg.state import Accept, PlanState
+from plan_kg.state import Accept, PlanState, Retriever
 from plan_kg.translate import AdmissibleSteps
 
 
@@ -111,16 +112,23 @@ class Planner:
 
     def plan(self, task: str, *, programs: list[Example] | None = None, voters: list[Example] | None = None,
              exemplar: str | None = None, accept: Accept | None = None, environment=None,
-             observe: Callable[[str, PlanState], None] | None = None) -> Plan:
-        """Plan ``task``. ``programs`` (most similar last) and the consensus's ``voters`` replace the ones
-        retrieved from the domain's pool, as evaluation does to keep the task under test out; ``exemplar`` (a
-        program in the prompt format) replaces the exemplar text made from them (the paper preset: the
-        domain's one-shot example). ``accept(step, steps)`` may refuse a step (an executor): the selector's next
-        candidate is taken. With ``execute``, a step must also run in ``environment`` (a
-        ``plan_kg.execution.Environment``; default the bare scene). ``observe(event, state)`` is told after each
-        stage (its name) and each step ("step")."""
-        state = self.run(task, programs=programs, voters=voters, exemplar=exemplar, accept=accept,
-                         environment=environment, observe=observe)
+             retriever: Retriever | None = None, observe: Callable[[str, PlanState], None] | None = None) -> Plan:
+        """Plan ``task``. ``retriever(text, k, by)`` gives the programs of the pool tasks nearest a text (default:
+        the domain's pool; evaluation's leaves the task under test out); ``programs`` (most similar last) and the
+        consensus's ``voters`` fix them instead; ``exemplar`` (a program in the prompt format) replaces the
+        exemplar text made from them (the paper preset: the domain's one-shot example). ``accept(step, steps)``
+        may refuse a step (an executor): the selector's next candidate is taken. With ``execute``, a step must
+        also run in ``environment`` (a ``plan_kg.execution.Environment``; default the bare scene).
+        ``observe(event, state)`` is told after each stage (its name) and each step ("step"). A composite goal
+        ("A and B") is planned part by part, each with its own retrieval and knowledge, and the parts joined."""
+        given = dict(programs=programs, voters=voters, exemplar=exemplar, accept=accept, environment=environment,
+                     retriever=retriever, observe=observe)
+        task = parsing.normalize_task(task)
+        condition = parse(task, self.domain.rooms)
+        if not condition.parts:
+            state = self.run(task, condition=condition, **given)
+        else:
+            state = joined(task, condition, [self.run(part.task, condition=part, **given) for part in condition.parts])
         return Plan(state.task, self.domain.name, state.steps, state, self.settings.flat())
 
     def run(self, task: str, until: str | None = None, **given) -> PlanState:
@@ -139,3 +147,18 @@ class Planner:
             state.timings["execution"] += state.checker.seconds
         state.timings["total"] = sum(state.timings.values())
         return state
+
+
+def joined(task: str, condition: Condition, parts: list[PlanState]) -> PlanState:
+    """A composite goal's plan: its parts' plans one after the other, less a part's opening walk to the room the
+    plan is in already (and any "Done" between them)."""
+    steps: list[str] = []
+    for part in parts:
+        walks = [step for step in steps if step.startswith("walk to ")]
+        rest = [step for step in part.steps if step.lower() != "done"]
+        if walks and rest[:1] == walks[-1:]:
+            rest = rest[1:]
+        steps += rest
+    timings = {name: sum(part.timings.get(name, 0.0) for part in parts) for name in parts[0].timings}
+    notes = list(dict.fromkeys(note for part in parts for note in part.notes))
+    return PlanState(task, condition=condition, parts=parts, steps=steps, notes=notes, timings=timings)

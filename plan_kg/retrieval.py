@@ -18,6 +18,7 @@ from plan_kg.translate import cached_embeddings
 
 E = TypeVar("E", bound=Example)  # chain-of-thought exemplars are pooled too
 RETRIEVE_BY = ("task", "program")
+PICKS = ("first", "medoid")  # which of a task's programs the pool offers
 
 
 def check_retrieve_by(by: str) -> None:

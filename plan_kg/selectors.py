@@ -182,7 +182,8 @@ class ScoreSelector:
             repeat = -self.repeat_penalty * steps.count(step)
             if i in scored:
                 mean = sum(scored[i]) / len(scored[i])
-                bonus = self.hint_bonus if source in KNOWLEDGE else 0.0
+                # The prior for the graph's steps holds until the plan has them: it must not pull one back in a loop.
+                bonus = self.hint_bonus if source in KNOWLEDGE and step not in steps else 0.0
                 parts = {"source": source, "logprob": mean, "repeat": repeat}
                 ranked.append(Scored(step, mean + repeat + bonus, {**parts, "bonus": bonus} if bonus else parts))
             else:  # not scored in full: after those that were, by their first word

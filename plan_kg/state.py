@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
+from plan_kg.conditions import Condition
 from plan_kg.datasets import Example
 from plan_kg.kg.edges import Edge
 from plan_kg.knowledge import AdaptedEdge
@@ -24,6 +25,9 @@ if TYPE_CHECKING:
     from plan_kg.steps import StepLoopResult
 
 Accept = Callable[[str, list[str]], bool]  # may refuse a step (an executor): the selector's next one is taken
+# ``retriever(text, k, by, pick)``: the programs of the k pool tasks most similar to ``text``, most similar last
+# (evaluation's leaves the task under test out); ``by`` and ``pick`` as ``plan_kg.retrieval.Pool.nearest`` takes.
+Retriever = Callable[[str, int, str, str], list[Example]]
 
 
 @dataclass
@@ -49,7 +53,9 @@ class PlanState:
     accept: Accept | None = None  # execution: the caller's check of a step, and the simulator's
     environment: Any = None  # execution: a plan_kg.execution.Environment (default: the bare scene)
     observe: Callable[[str, PlanState], None] | None = None  # told after each stage and each step
-    entities: list[str] = field(default_factory=list)  # parsing
+    retriever: Retriever | None = None  # exemplar_retrieval: where programs come from (default: the domain's pool)
+    condition: Condition | None = None  # parsing: the place, required step or goals the task carries
+    entities: list[str] = field(default_factory=list)  # parsing: of the task without its condition
     concepts: dict[str, str | None] = field(default_factory=dict)  # subgraph: entity -> stored concept
     seeds: list[str] = field(default_factory=list)  # subgraph
     subgraph: list[Edge] = field(default_factory=list)  # subgraph: every edge the store returned
@@ -62,10 +68,12 @@ class PlanState:
     objects: list[str] = field(default_factory=list)  # grounding: the task's objects, as the domain names them
     object_steps: list[str] = field(default_factory=list)  # grounding: their steps, candidates every step
     goals: list[str] = field(default_factory=list)  # grounding: the steps that achieve the task
+    required: str | None = None  # grounding: the condition's required step, as an admissible step
     checker: StepChecker | None = None  # execution
     written: StepLoopResult | None = None  # selection: the model's plan and each step's candidates
     steps: list[str] = field(default_factory=list)  # selection, then consensus: the plan
     consensus: Consensus | None = None  # consensus
+    parts: list[PlanState] = field(default_factory=list)  # a composite goal's parts, each planned on its own
     notes: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -77,6 +85,7 @@ class PlanState:
         """The plan's trace as JSON (the keys of ``plan --json``), with the ``settings`` it was planned with."""
         written = self.written
         trace = {
+            "condition": self.condition.to_dict() if self.condition else None,
             "entities": self.entities,
             "concepts": self.concepts,
             "seeds": self.seeds,
@@ -88,6 +97,7 @@ class PlanState:
             "objects": self.objects,
             "object_steps": self.object_steps,
             "goals": self.goals,
+            "required": self.required,
             "room": self.room,
             "room_votes": self.room_votes,
             "exemplars": [program.task for program in self.programs or []],
@@ -99,6 +109,8 @@ class PlanState:
         }
         if self.checker is not None:
             trace["execution"] = self.checker.trace(len(written.steps) if written else 0)
+        if self.parts:
+            trace["parts"] = [part.trace(settings) for part in self.parts]
         return trace
 
 

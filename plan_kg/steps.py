@@ -78,6 +78,7 @@ def write_plan(
     distinct: bool = False,
     object_steps: list[str] | None = None,
     goals: list[str] | None = None,
+    opening: list[str] | None = None,
     on_step: Callable[[StepLoopResult], None] | None = None,
 ) -> StepLoopResult:
     """Write a plan step by step; ``admissible=None`` keeps the generated text (an open domain).
@@ -86,12 +87,17 @@ def write_plan(
     ranked step (an executor that cannot carry it out); the next one is taken, and the plan stops when the
     selector's whole ranking is refused. ``skip_loops``: a ranked step that would go round is passed over.
     ``distinct``: the chosen step, if already in the plan, ends it. ``object_steps`` and ``goals`` (the grounded
-    knowledge) are the selector's to use. ``on_step(written)`` is told of each step taken.
+    knowledge) are the selector's to use. The plan starts with the ``opening`` steps (a place the task names),
+    each that ``accept`` takes. ``on_step(written)`` is told of each step taken.
     """
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed,
                           list(object_steps or []), list(goals or []))
     written = StepLoopResult()
+    for step in opening or []:
+        if accept is None or accept(step, written.steps):
+            written.steps.append(step)
+            written.records.append(StepRecord(None, step, None, [{"step": step, "score": 0.0, "source": "condition"}]))
     while len(written.steps) < max_steps:
         started = time.perf_counter()
         choice = selector.choose(context, written.steps)

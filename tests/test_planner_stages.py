@@ -20,9 +20,8 @@ from plan_kg.knowledge import (
     adapt,
     by_weight,
     concept_budget,
-    room_of,
+    room_named,
     select,
-    task_room,
 )
 from plan_kg.stages.exemplar_retrieval import opening_in
 from plan_kg.steps import build_prompt, repeated_block, write_plan
@@ -415,12 +414,22 @@ def test_packaged_tagger_agrees_with_nltks_own_model_on_task_titles(shared):
 
 # Knowledge about the domain: rooms and actionable hints
 
-ROOMS = ("bathroom", "bedroom", "home_office", "kitchen", "living_room")
+ROOMS = ("bathroom", "bedroom", "dining_room", "home_office", "kitchen", "living_room")
 
 
-def test_conceptnet_places_map_to_the_domain_rooms():
-    assert [room_of(text, ROOMS) for text in ("in live room", "livingroom", "living-room", "bedroom", "house")] == [
-        "living_room", "living_room", "living_room", "bedroom", None]
+def test_the_domain_rooms_come_from_its_data():
+    robothow = plugins.domain("robothow")
+    # The rooms its steps can walk to, as they spell them, and the ones its programs do walk to: never the
+    # kitchen or the living room, whatever a house has.
+    assert robothow.rooms == ROOMS
+    assert robothow.walked_rooms == ("bathroom", "bedroom", "dining_room", "home_office")
+
+
+def test_place_texts_name_a_domain_room_only_by_its_own_name():
+    assert [room_named(text, ROOMS) for text in ("in the bedroom", "Home office", "livingroom", "bathrooms")] == [
+        "bedroom", "home_office", "living_room", "bathroom"]
+    # ConceptNet's lemmatised "live room" and a house are no room of the domain's.
+    assert room_named("in live room", ROOMS) is None and room_named("house", ROOMS) is None
 
 
 def test_only_actionable_edges_and_room_locations_are_hints():
@@ -430,17 +439,22 @@ def test_only_actionable_edges_and_room_locations_are_hints():
     assert actionable(edge("HasPrerequisite", "switch tv on"), ROOMS)
     assert not actionable(edge("HasPrerequisite", "have tv"), ROOMS)  # a state, not a step
     assert not actionable(edge("HasPrerequisite", "television"), ROOMS)  # a bare concept
-    assert actionable(edge("AtLocation", "live room"), ROOMS) and not actionable(edge("AtLocation", "store"), ROOMS)
+    assert actionable(edge("AtLocation", "bedroom"), ROOMS) and not actionable(edge("AtLocation", "store"), ROOMS)
     assert actionable(edge("AtLocation", "store"), ())  # a domain without rooms keeps every location
 
 
-def test_the_task_room_is_the_one_its_locations_name_most():
-    places = [Edge("tv", "AtLocation", tail, 1.0, 1, "tv") for tail in ("livingroom", "in live room", "bedroom")]
-    assert task_room(places, ["tv"], ROOMS) == ("living_room", {"living_room": 2, "bedroom": 1})
-    assert task_room(places[1:], ["tv"], ROOMS)[0] is None  # one vote each: no room
+def test_the_task_room_is_where_its_objects_stand_in_the_scenes():
+    from plan_kg.stages.grounding import room_of_objects
+
+    walked = ("bathroom", "bedroom", "dining_room", "home_office")
+    assert room_of_objects(["toothbrush", "toilet"], walked)[0] == "bathroom"
+    assert room_of_objects(["television", "couch"], walked)[0] == "home_office"
+    assert room_of_objects(["bed"], walked) == ("bedroom", {"bedroom": 1.0})
+    assert room_of_objects(["chair"], walked)[0] is None  # in every room: no majority
+    assert room_of_objects([], walked) == (None, {})
     program = Example("p", "Watch movie", ["Walk to home office", "Find couch"])
-    assert opening_in(program, "living_room", ROOMS).steps == ["Walk to living room", "Find couch"]
-    assert opening_in(Example("q", "x", ["Find couch"]), "living_room", ROOMS).steps == ["Find couch"]
+    assert opening_in(program, "bedroom", ROOMS).steps == ["Walk to bedroom", "Find couch"]
+    assert opening_in(Example("q", "x", ["Find couch"]), "bedroom", ROOMS).steps == ["Find couch"]
 
 
 def test_the_paper_preset_and_its_overrides():
@@ -456,7 +470,7 @@ def test_the_paper_preset_and_its_overrides():
     assert (default.selection.selector, default.exemplar_retrieval.retrieve, default.subgraph.knowledge) == \
         ("score", 3, True)
     assert default.selector.to_dict() == {"width": 8, "repeat_penalty": 1.0, "hint_bonus": 1.0, "length_stop": True,
-                                          "hints_in_prompt": False}
+                                          "hints_in_prompt": False, "knowledge_in_full": True, "goal_wait": 3}
     with pytest.raises(PlanKGError, match="unknown preset 'gpt'; choose from: paper"):
         Settings.resolve(selectors, "gpt")
     with pytest.raises(PlanKGError, match="unknown retrieve_by 'steps'; choose from: task, program"):

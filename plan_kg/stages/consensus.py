@@ -1,6 +1,8 @@
 """Stage ``consensus``: of the model's plan and the retrieved programs (as admissible steps), the plan is the one
 with the highest mean ROUGE-1 F1 against the other candidates and the voters (``plan_kg.consensus``), the
-model's winning a tie. A plan an executor checked step by step is kept as it is.
+model's winning a tie; a program that breaks the task's condition, or names none of the task's objects where the
+model's plan names one, may vote but not replace it. Then a required step the plan still lacks goes in, after
+the plan's last step on its object. A plan an executor checked step by step is kept as it is.
 """
 
 from dataclasses import dataclass
@@ -8,6 +10,7 @@ from dataclasses import dataclass
 from plan_kg.consensus import agreement, most_agreed
 from plan_kg.datasets import Example
 from plan_kg.errors import PlanKGError
+from plan_kg.knowledge import room_named
 from plan_kg.options import Options, option
 from plan_kg.selectors import admissible_program
 from plan_kg.state import Consensus, Parts, PlanState
@@ -35,17 +38,30 @@ class Settings(Options):
 def run(state: PlanState, settings, parts: Parts) -> None:
     s: Settings = settings.consensus
     admissible = parts.admissible()
-    if not (s.consensus and state.programs and admissible is not None and state.accept is None):
+    if state.accept is not None or admissible is None:  # a plan an executor checked step by step stays as it is
         return
+    if s.consensus and state.programs:
+        choose(state, settings, parts)
+    if state.required and state.required not in state.steps:
+        state.steps = with_required(state.steps, state.required, parts)
+
+
+def choose(state: PlanState, settings, parts: Parts) -> None:
+    """The candidate that agrees most with the others and the voters, among those that may replace the model's
+    plan: one that breaks the task's condition may not, nor one that names none of the task's objects where
+    the model's plan names one."""
+    s: Settings = settings.consensus
+    admissible = parts.admissible()
+    assert admissible is not None
     max_steps, threshold = settings.selection.max_steps, settings.selection.threshold
 
     def as_steps(program: Example) -> list[str]:
         return admissible_program(program, admissible, threshold)[:max_steps]
 
     model = state.steps
-    candidates = [model] + [as_steps(program) for program in state.programs]
+    candidates = [model] + [as_steps(program) for program in state.programs or []]
     scores = agreement(candidates, [as_steps(voter) for voter in state.voters or []])
-    eligible = list(range(len(candidates)))
+    eligible = [i for i in range(len(candidates)) if i == 0 or follows(candidates[i], state, parts)]
     if s.keep_objects and state.objects:
         objects, vocabulary = set(state.objects), parts.objects()
 
@@ -56,6 +72,29 @@ def run(state: PlanState, settings, parts: Parts) -> None:
             eligible = [i for i in eligible if i == 0 or names_one(candidates[i])]
     chosen = eligible[most_agreed([scores[i] for i in eligible])]
     state.steps = candidates[chosen]
-    state.consensus = Consensus(["model"] + [p.task for p in state.programs], scores,
+    programs = state.programs or []
+    state.consensus = Consensus(["model"] + [p.task for p in programs], scores,
                                 [voter.task for voter in state.voters or []],
-                                "model" if chosen == 0 else state.programs[chosen - 1].task, model)
+                                "model" if chosen == 0 else programs[chosen - 1].task, model)
+
+
+def follows(steps: list[str], state: PlanState, parts: Parts) -> bool:
+    """Whether a plan keeps the task's condition: its first room is the place, it holds the required step."""
+    condition = state.condition
+    if condition is not None and condition.place:
+        rooms = [room for step in steps if step.startswith("walk to ")
+                 for room in [room_named(step[len("walk to "):], parts.domain.rooms)] if room]
+        if rooms[:1] != [condition.place]:
+            return False
+    return not state.required or state.required in steps
+
+
+def with_required(steps: list[str], required: str, parts: Parts) -> list[str]:
+    """``steps`` with the required step after the last step on its object, or at the end after finding it."""
+    vocabulary = parts.objects()
+    needed = vocabulary.object_of_step(required)
+    on_it = [i for i, step in enumerate(steps) if needed and vocabulary.object_of_step(step) == needed]
+    if on_it:
+        return [*steps[: on_it[-1] + 1], required, *steps[on_it[-1] + 1 :]]
+    find = f"find {needed}"
+    return [*steps, *([find] if needed and find in vocabulary.steps_for(needed) else []), required]

@@ -3,7 +3,8 @@ task are the prompt's exemplars, most similar last (``plan_kg.retrieval``); with
 hand-written exemplar. The consensus's voters (the programs nearest by their text, those in the prompt left out)
 are retrieved here too. Evaluation passes both, from the pool without the task under test.
 
-Where the graph places the task in a room, the programs' opening walk goes to that room.
+Where the task's objects stand in one room, the programs' opening walk goes to that room; where the task names a
+place, every program opens with the walk there.
 """
 
 from dataclasses import dataclass, replace
@@ -12,7 +13,7 @@ from plan_kg.datasets import Example
 from plan_kg.errors import PlanKGError
 from plan_kg.knowledge import room_named
 from plan_kg.options import Options, option
-from plan_kg.retrieval import RETRIEVE_BY, check_retrieve_by
+from plan_kg.retrieval import PICKS, RETRIEVE_BY, check_retrieve_by
 from plan_kg.selectors import display, programs_prompt
 from plan_kg.state import Parts, PlanState
 
@@ -22,40 +23,63 @@ class Settings(Options):
     retrieve: int = option(3, "Programs retrieved from the domain's pool as exemplars (0: its hand-written one).")
     retrieve_by: str = option("task", f"What the task is compared with: {' or '.join(RETRIEVE_BY)} (the pool's "
                               "task names, or their programs' text).", experiment=True)
+    representative: str = option("first", f"Which of a pool task's programs it offers: {' or '.join(PICKS)} (the "
+                                 "one that agrees most with the task's others).", experiment=True)
 
     def check(self) -> None:
         if self.retrieve < 0:
             raise PlanKGError("retrieve must be 0 or more")
         check_retrieve_by(self.retrieve_by)
+        if self.representative not in PICKS:
+            raise PlanKGError(f"unknown representative {self.representative!r}; choose from: {', '.join(PICKS)}")
 
 
-def nearest(parts: Parts, task: str, k: int, by: str) -> list[Example]:
-    """The programs of the ``k`` pool tasks most similar to ``task``, most similar last."""
+def nearest(parts: Parts, task: str, k: int, by: str, pick: str = "first") -> list[Example]:
+    """The programs of the ``k`` tasks of the domain's pool most similar to ``task``, most similar last."""
     if not k or not parts.domain.programs:
         return []
-    return parts.pool().nearest(Example("task", task, []), k, exclude_own=False, by=by)[::-1]
+    return parts.pool().nearest(Example("task", task, []), k, exclude_own=False, by=by, pick=pick)[::-1]
+
+
+def with_opening(program: Example, room: str, rooms: tuple[str, ...]) -> Example:
+    """``program`` opening with the walk to ``room`` a place condition asks for: its own opening walk to a room
+    replaced, or the walk put first."""
+    program = opening_in(program, room, rooms)
+    if opens_in_a_room(program, rooms):
+        return program
+    return replace(program, steps=[display(f"walk to {room}"), *program.steps])
+
+
+def opens_in_a_room(program: Example, rooms: tuple[str, ...]) -> bool:
+    first = program.steps[0].lower() if program.steps else ""
+    return first.startswith("walk to ") and room_named(first[len("walk to "):], rooms) is not None
 
 
 def opening_in(program: Example, room: str, rooms: tuple[str, ...]) -> Example:
     """``program`` opening with a walk to ``room`` where it opens with a walk to another room: the graph says
     where the task happens, the retrieved program how it goes."""
     first = program.steps[0] if program.steps else ""
-    if first.lower().startswith("walk to ") and room_named(first[len("walk to "):], rooms) not in (None, room):
+    if opens_in_a_room(program, rooms) and room_named(first[len("walk to "):], rooms) != room:
         return replace(program, steps=[display(f"walk to {room}"), *program.steps[1:]])
     return program
 
 
 def run(state: PlanState, settings, parts: Parts) -> None:
     s: Settings = settings.exemplar_retrieval
+    # A task's condition is not what its neighbours are about: they are retrieved for the task without it.
+    task = state.condition.base if state.condition else state.task
+    retrieve = state.retriever or (lambda text, k, by, pick: nearest(parts, text, k, by, pick))
     if state.programs is None:
-        state.programs = nearest(parts, state.task, s.retrieve, s.retrieve_by)
+        state.programs = retrieve(task, s.retrieve, s.retrieve_by, s.representative) if s.retrieve else []
     if state.voters is None:
-        state.voters = nearest(parts, state.task, settings.consensus.voting, "program")
+        voting = settings.consensus.voting
+        state.voters = retrieve(task, voting, "program", s.representative) if voting else []
     in_prompt = {program.task for program in state.programs}
     state.voters = [voter for voter in state.voters if voter.task not in in_prompt]
-    if state.room:
-        rooms = parts.domain.rooms
-        state.programs = [opening_in(program, state.room, rooms) for program in state.programs]
-        state.voters = [opening_in(voter, state.room, rooms) for voter in state.voters]
+    room, rooms = state.room, parts.domain.rooms
+    if room:
+        named = bool(state.condition and state.condition.place)
+        state.programs = [with_opening(p, room, rooms) if named else opening_in(p, room, rooms) for p in state.programs]
+        state.voters = [with_opening(p, room, rooms) if named else opening_in(p, room, rooms) for p in state.voters]
     if state.exemplar is None:
         state.exemplar = programs_prompt(state.programs) if state.programs else parts.domain.exemplar

@@ -10,6 +10,8 @@
   something (no mere approach, "walk to", "find"). The length stop waits for one.
 - **The room** (with ``domain_hints``): the domain room the task's objects stand in, by the domain's scenes;
   the retrieved programs' opening walk goes there, where they open with one.
+- **The condition** (``plan_kg.conditions``), with or without the graph: the task's own place is its room, and its
+  required step, translated, is a goal step, with the approach to its object among the candidates.
 """
 
 from dataclasses import dataclass
@@ -41,17 +43,26 @@ class Settings(Options):
 
 def run(state: PlanState, settings, parts: Parts) -> None:
     s: Settings = settings.grounding
-    admissible = parts.admissible()
-    if not settings.subgraph.knowledge or admissible is None:
+    admissible, vocabulary = parts.admissible(), parts.objects()
+    if admissible is None:
         return
-    if s.objects:
+    knowledge = settings.subgraph.knowledge and vocabulary.usable
+    if knowledge and s.objects:
         state.objects = task_objects(state, parts, s.objects, settings.adaption.cosine_threshold)
-        vocabulary = parts.objects()
         state.object_steps = list(dict.fromkeys(step for name in state.objects for step in vocabulary.steps_for(name)))
+    if knowledge and s.goal_steps:
+        state.goals = goal_steps(state, parts, settings.selection.threshold)
     if settings.adaption.domain_hints and parts.domain.walked_rooms:
         state.room, state.room_votes = room_of_objects(state.objects, parts.domain.walked_rooms)
-    if s.goal_steps and parts.objects().usable:
-        state.goals = goal_steps(state, parts, settings.selection.threshold)
+    condition = state.condition
+    if condition is not None and condition.place:  # the task's own place wins over where its objects are
+        state.room = condition.place
+    if condition is not None and condition.required:  # a goal step, with the approach to its object
+        state.required = admissible.match([condition.required])[0].step
+        state.goals = [state.required, *(goal for goal in state.goals if goal != state.required)]
+        needed = vocabulary.object_of_step(state.required)
+        approach = vocabulary.steps_for(needed)[: len(APPROACH)] if needed else []
+        state.object_steps = list(dict.fromkeys([*approach, *state.object_steps]))
 
 
 def task_objects(state: PlanState, parts: Parts, most: int, floor: float) -> list[str]:

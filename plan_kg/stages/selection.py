@@ -35,6 +35,8 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     if parts.backend is None:
         raise PlanKGError("this planner has no generation backend: it runs the knowledge stages alone")
 
+    place = state.condition.place if state.condition else None  # a place the task names: the plan goes there first
+
     def on_step(written: StepLoopResult) -> None:
         state.written, state.steps = written, written.steps
         state.tell("step")
@@ -56,6 +58,7 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         distinct=s.stop_on_repeat and parts.domain.distinct_steps,
         object_steps=state.object_steps,
         goals=state.goals,
+        opening=[f"walk to {place}"] if place else None,
         on_step=on_step,
     )
     state.steps = list(state.written.steps)
