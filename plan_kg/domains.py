@@ -7,7 +7,9 @@ exemplars are written by hand for plan-kg (not taken from any evaluation task), 
 """
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from importlib.resources import files
 from pathlib import Path
 
@@ -37,8 +39,32 @@ Step 4: let the tea cool, then pour it over a glass full of ice
 Step 5: Done"""
 
 
-# VirtualHome's rooms, as RobotHow's steps name them ("walk to living_room").
-ROBOTHOW_ROOMS = ("bathroom", "bedroom", "dining_room", "home_office", "kitchen", "living_room")
+@lru_cache(maxsize=1)
+def room_index() -> dict:
+    """The rooms of the shipped VirtualHome scenes and where each object class stands in them
+    (``plan_kg/data/rooms.json``, built by scripts/build_room_index.py)."""
+    return json.loads((files("plan_kg") / "data" / "rooms.json").read_text(encoding="utf-8"))
+
+
+def nameable_rooms(steps: Sequence[str], scene_rooms: list[str]) -> tuple[str, ...]:
+    """The scenes' rooms as the domain's steps name them (the scenes' "livingroom" is the steps' living_room; where
+    the steps spell a room both ways, the spelling of words wins)."""
+    keys = {room.replace("_", "") for room in scene_rooms}
+    named: dict[str, str] = {}
+    for step in steps:
+        target = step[len("walk to "):] if step.startswith("walk to ") else ""
+        key = target.replace("_", "")
+        if key in keys and len(target) > len(named.get(key, "")):
+            named[key] = target
+    return tuple(sorted(named.values()))
+
+
+def walked_rooms(programs: Sequence[Example], rooms: tuple[str, ...]) -> tuple[str, ...]:
+    """The ``rooms`` the domain's programs walk to (RobotHow's walk to the home office and the dining room, never
+    to the kitchen or the living room that its scenes and steps also name)."""
+    targets = {"_".join(step.lower().split()[2:]) for program in programs for step in program.steps
+               if step.lower().startswith("walk to ")}
+    return tuple(room for room in rooms if room in targets)
 
 
 @dataclass(frozen=True)
@@ -49,7 +75,8 @@ class Domain:
     done: str = "Done"  # the step that ends a plan
     # Human programs to retrieve exemplars from; left out of the hash, which keys the embedded step set.
     programs: tuple[Example, ...] = field(default=(), compare=False, repr=False)
-    rooms: tuple[str, ...] = ()  # the places a plan opens by walking to (as its steps name them)
+    rooms: tuple[str, ...] = ()  # the rooms its steps can walk to (as they name them)
+    walked_rooms: tuple[str, ...] = ()  # those its programs open with a walk to
     # Its programs name each step once (a WikiHow article: 2 of the 1,004 repeat one; RobotHow's programs walk
     # to a room or find a thing again), so a plan that comes back to a step has run out of its own.
     distinct_steps: bool = False
@@ -82,14 +109,21 @@ def read_steps(path: str | Path) -> list[str]:
     return steps
 
 
-def robothow(steps_file=None) -> Domain:
+# A domain factory is ``factory(steps_file=None, steps=None)``: ``steps`` (a dataset's own) replace the file's.
+
+
+def robothow(steps_file=None, steps=None) -> Domain:
     # The package's data files are real files (package-data; no zip install), so a Path reads them.
     source = steps_file or Path(str(files("plan_kg") / "data" / "robothow-actions.json"))
     programs = read_programs(Path(str(files("plan_kg") / "data" / "robothow-programs.json.gz")))
-    return Domain("robothow", tuple(read_steps(source)), programs=programs, rooms=ROBOTHOW_ROOMS)
+    steps = tuple(steps or read_steps(source))
+    rooms = nameable_rooms(steps, room_index()["rooms"])
+    return Domain("robothow", steps, programs=programs, rooms=rooms, walked_rooms=walked_rooms(programs, rooms))
 
 
-def wikihow(steps_file=None) -> Domain:
+def wikihow(steps_file=None, steps=None) -> Domain:
+    if steps:  # a dataset's own steps; its pool comes with the dataset too
+        return Domain("wikihow", tuple(steps), WIKIHOW_EXEMPLAR, distinct_steps=True)
     steps_file = config.setting("domains", "wikihow_steps", steps_file)
     if steps_file is None:
         raise PlanKGError(
@@ -103,7 +137,7 @@ def wikihow(steps_file=None) -> Domain:
     return Domain("wikihow", tuple(read_steps(steps_file)), WIKIHOW_EXEMPLAR, programs=programs, distinct_steps=True)
 
 
-def open_domain(steps_file=None) -> Domain:
+def open_domain(steps_file=None, steps=None) -> Domain:
     return Domain("open", None)
 
 

@@ -38,13 +38,15 @@ class Options:
     backend: str | None = None
     model: str | None = None
     jobs: int = 1  # worker processes planning at once (see plan_kg.workers)
+    unseen: float | None = None  # keep pool tasks at least this similar to the task (and copies of it) out
     backend_options: dict = field(default_factory=dict)  # the backend's own (plan_kg.plugins.backend_options)
+    settings: dict = field(default_factory=dict)  # the planner's settings (-o), under every plan planner
 
 
 def planner_names(options: Options) -> list[str]:
     """The planners to run: those asked for, with PLAN first where ablations are asked for, each
     ablation ``a`` as the planner ``plan-a`` right after it."""
-    from plan_kg.planner import ABLATIONS
+    from plan_kg.settings import ABLATIONS
 
     for name in options.planners:
         plugins.planner(name)  # an unknown name is an error that lists the planners
@@ -92,23 +94,19 @@ class EvaluationContext:
         from plan_kg.retrieval import Pool
 
         if self._pool is None:
-            self._pool = Pool(self.dataset.programs(), self.translator())
+            self._pool = Pool(self.dataset.programs(), self.translator(), unseen=self.options.unseen)
         return self._pool
 
     def plan_planner(self):
-        """The PLAN planner (a ``plan_kg.Planner``) on the dataset's domain, built once."""
-        from plan_kg import Planner
+        """The PLAN planner (a ``plan_kg.Planner``) on the dataset's domain and admissible steps, built once."""
+        from plan_kg.domains import Domain
 
         if self._planner is None:
-            steps_file = next((self.dataset.data_dir / name for name in ("actions.json", "steps.json")
-                               if (self.dataset.data_dir / name).exists()), None)
-            if steps_file is None:
-                raise PlanKGError(f"dataset folder {self.dataset.data_dir} has no actions.json or steps.json")
-            domain = self.dataset.name if plugins.registered("domains", self.dataset.name) else str(steps_file)
-            self._planner = Planner(backend=self.options.backend, model=self.options.model, domain=domain,
-                                    steps_file=str(steps_file), seed=self.options.seed,
-                                    backend_options=self.options.backend_options)
-            self._planner.admissible()  # embeds the steps once (cached on disk)
+            name, steps = self.dataset.name, tuple(self.dataset.admissible_steps())
+            domain = plugins.domain(name, steps=steps) if plugins.registered("domains", name) else Domain(name, steps)
+            self._planner = plugins.get_planner(backend=self.options.backend, model=self.options.model,
+                                                domain=domain, seed=self.options.seed,
+                                                backend_options=self.options.backend_options, **self.options.settings)
         return self._planner
 
     def nearest(self, example: Example) -> Example | None:
@@ -162,8 +160,13 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
     """Run every planner on every task not yet finished in ``options.out``; return the summary."""
     dataset = plugins.dataset(options.dataset, options.data_dir)
     names = planner_names(options)
-    if options.backend_options:  # a misspelt option fails before any work
+    # A misspelt option or setting fails before any work.
+    if options.backend_options:
         plugins.backend_options(options.backend, options.backend_options)
+    if options.settings:
+        from plan_kg.settings import Settings
+
+        Settings.resolve(plugins.step_selectors(), **options.settings)
     metrics = {name: plugins.metric(name) for name in options.metrics}
     examples = select_tasks(dataset, options.setting, options.seed, options.constructed)[: options.limit]
     out = Path(options.out)
@@ -171,15 +174,20 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
     meta = {"dataset": options.dataset, "data_dir": str(dataset.data_dir), "setting": options.setting,
             "seed": options.seed, "constructed": options.constructed, "backend": options.backend,
             "model": options.model}
-    if options.backend_options:  # only where given, so that a run from before options existed resumes
+    # Only where given, so that a run from before these options existed resumes.
+    if options.backend_options:
         meta["backend_options"] = options.backend_options
+    if options.settings:
+        meta["settings"] = options.settings
+    if options.unseen is not None:
+        meta["unseen"] = options.unseen
     _check_run(out, meta)
     path = out / "plans.jsonl"
     records = _read_records(path)
     todo = [(name, example) for name in names for example in examples
             if (name, example.id) not in records or records[(name, example.id)].get("error") is not None]
     if todo:
-        _check_metrics(metrics)
+        _check_metrics(metrics, dataset.name)
     with path.open("a", encoding="utf-8") as sink:
 
         def keep(record: dict) -> None:
@@ -206,7 +214,7 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
                 keep(_run_one(name, example, planners))
     if progress:
         progress(len(todo), len(todo), "scoring")
-    if _score(list(records.values()), metrics):
+    if _score(list(records.values()), metrics, dataset.name):
         _rewrite(path, records)
     return write_results(out, options, names, examples, records, list(metrics))
 
@@ -223,11 +231,11 @@ def _worker_task(planners: EvaluationContext, task: tuple[str, Example]) -> dict
     return _run_one(*task, planners)
 
 
-def _check_metrics(metrics: dict) -> None:
+def _check_metrics(metrics: dict, domain: str | None = None) -> None:
     # A missing package or model should stop the run at once, not fail every task.
     for name, metric in metrics.items():
         try:
-            call(metric, [["walk to kitchen"]], [["walk to kitchen"]], ["Cook"])
+            call(metric, [["walk to kitchen"]], [["walk to kitchen"]], ["Cook"], domain)
         except Exception as error:
             raise PlanKGError(f"metric {name!r} cannot run: {type(error).__name__}: {error}") from None
 
@@ -248,7 +256,7 @@ def _run_one(name: str, example: Example, planners: EvaluationContext) -> dict:
     return record
 
 
-def _score(records: list[dict], metrics: dict) -> bool:
+def _score(records: list[dict], metrics: dict, domain: str | None = None) -> bool:
     """Fill in the metrics each plan lacks, one batched call per metric (BERTScore is much faster so)."""
     changed = False
     for name, metric in metrics.items():
@@ -256,12 +264,13 @@ def _score(records: list[dict], metrics: dict) -> bool:
         if not rows:
             continue
         try:
-            values = call(metric, [r["steps"] for r in rows], [r["reference"] for r in rows], [r["task"] for r in rows])
+            values = call(metric, [r["steps"] for r in rows], [r["reference"] for r in rows], [r["task"] for r in rows],
+                          domain)
         except Exception:  # find the plan that breaks it: score one by one, record that one's error
             values = []
             for row in rows:
                 try:
-                    values.append(call(metric, [row["steps"]], [row["reference"]], [row["task"]])[0])
+                    values.append(call(metric, [row["steps"]], [row["reference"]], [row["task"]], domain)[0])
                 except Exception as error:
                     values.append(None)
                     row["error"] = f"metric {name}: {type(error).__name__}: {error}"
@@ -272,11 +281,13 @@ def _score(records: list[dict], metrics: dict) -> bool:
     return changed
 
 
-def call(metric, predictions, references, tasks):
-    """A metric's scores; one that takes ``tasks`` (the paper-format metrics score "Task: X. ...") gets them."""
-    if "tasks" in inspect.signature(metric).parameters:
-        return metric(predictions, references, tasks=tasks)
-    return metric(predictions, references)
+def call(metric, predictions, references, tasks, domain: str | None = None):
+    """A metric's scores; one that takes ``tasks`` (the paper-format metrics score "Task: X. ...") gets them, one
+    that takes ``domain`` the name of the dataset's domain (``condition_met`` reads rooms and steps in its terms)."""
+    parameters = inspect.signature(metric).parameters
+    given = {"tasks": tasks, "domain": domain}
+    return metric(predictions, references,
+                  **{name: value for name, value in given.items() if name in parameters and value is not None})
 
 
 def _rewrite(path: Path, records: dict) -> None:
@@ -344,6 +355,8 @@ LEGEND = {
     "precondition_failure": "share of plans whose first failure is a precondition the simulator refuses",
     "sbleu_paper": "S-BLEU as PLAN's code scores it: nltk unsmoothed on \"Task: X. Step 1: A.Step 2: B.\"",
     "rouge1_paper": "ROUGE-1 F of the rouge package on the same paper-format strings",
+    "condition_met": "share of plans that satisfy the condition their task names (room first, required step, "
+                     "each goal's key step; docs/counterfactual.md); tasks with none left out",
 }
 
 

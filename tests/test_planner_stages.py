@@ -3,7 +3,6 @@
 import json
 import shutil
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,11 +20,10 @@ from plan_kg.knowledge import (
     adapt,
     by_weight,
     concept_budget,
-    room_of,
+    room_named,
     select,
-    task_room,
 )
-from plan_kg.planner import opening_in
+from plan_kg.stages.exemplar_retrieval import opening_in
 from plan_kg.steps import build_prompt, repeated_block, write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import AdmissibleSteps
@@ -189,7 +187,7 @@ def test_steps_are_translated_and_fed_back_until_done(admissible):
     last = backend.prompts[-1]
     assert last.startswith("Task: X\nStep 1: y\n\nTask: Watch TV\nHints: find television\n")
     assert last.endswith("Step 1: walk to living_room\nStep 2: switch on television\nStep 3:")
-    assert [round(s["score"], 1) >= 0.7 for s in written.trace[:2]] == [True, True]
+    assert [round(s["score"], 1) >= 0.7 for s in written.trace()[:2]] == [True, True]
 
 
 def test_loop_stops_below_threshold_on_repeat_empty_and_at_max(admissible):
@@ -284,6 +282,7 @@ def test_the_packaged_model_gives_the_vectors_sentence_transformers_gives(transl
     assert np.abs(translator.embed(texts, progress=True) - expected).max() < 1e-5
 
 
+@pytest.mark.slow
 def test_other_pipelines_load_through_sentence_transformers(tmp_path):
     from plan_kg.translate import SentenceTransformerTranslator, packaged_minilm_path, usual_pipeline
 
@@ -415,12 +414,22 @@ def test_packaged_tagger_agrees_with_nltks_own_model_on_task_titles(shared):
 
 # Knowledge about the domain: rooms and actionable hints
 
-ROOMS = ("bathroom", "bedroom", "home_office", "kitchen", "living_room")
+ROOMS = ("bathroom", "bedroom", "dining_room", "home_office", "kitchen", "living_room")
 
 
-def test_conceptnet_places_map_to_the_domain_rooms():
-    assert [room_of(text, ROOMS) for text in ("in live room", "livingroom", "living-room", "bedroom", "house")] == [
-        "living_room", "living_room", "living_room", "bedroom", None]
+def test_the_domain_rooms_come_from_its_data():
+    robothow = plugins.domain("robothow")
+    # The rooms its steps can walk to, as they spell them, and the ones its programs do walk to: never the
+    # kitchen or the living room, whatever a house has.
+    assert robothow.rooms == ROOMS
+    assert robothow.walked_rooms == ("bathroom", "bedroom", "dining_room", "home_office")
+
+
+def test_place_texts_name_a_domain_room_only_by_its_own_name():
+    assert [room_named(text, ROOMS) for text in ("in the bedroom", "Home office", "livingroom", "bathrooms")] == [
+        "bedroom", "home_office", "living_room", "bathroom"]
+    # ConceptNet's lemmatised "live room" and a house are no room of the domain's.
+    assert room_named("in live room", ROOMS) is None and room_named("house", ROOMS) is None
 
 
 def test_only_actionable_edges_and_room_locations_are_hints():
@@ -430,36 +439,62 @@ def test_only_actionable_edges_and_room_locations_are_hints():
     assert actionable(edge("HasPrerequisite", "switch tv on"), ROOMS)
     assert not actionable(edge("HasPrerequisite", "have tv"), ROOMS)  # a state, not a step
     assert not actionable(edge("HasPrerequisite", "television"), ROOMS)  # a bare concept
-    assert actionable(edge("AtLocation", "live room"), ROOMS) and not actionable(edge("AtLocation", "store"), ROOMS)
+    assert actionable(edge("AtLocation", "bedroom"), ROOMS) and not actionable(edge("AtLocation", "store"), ROOMS)
     assert actionable(edge("AtLocation", "store"), ())  # a domain without rooms keeps every location
 
 
-def test_the_task_room_is_the_one_its_locations_name_most():
-    places = [Edge("tv", "AtLocation", tail, 1.0, 1, "tv") for tail in ("livingroom", "in live room", "bedroom")]
-    assert task_room(places, ["tv"], ROOMS) == ("living_room", {"living_room": 2, "bedroom": 1})
-    assert task_room(places[1:], ["tv"], ROOMS)[0] is None  # one vote each: no room
+def test_the_task_room_is_where_its_objects_stand_in_the_scenes():
+    from plan_kg.stages.grounding import room_of_objects
+
+    walked = ("bathroom", "bedroom", "dining_room", "home_office")
+    assert room_of_objects(["toothbrush", "toilet"], walked)[0] == "bathroom"
+    assert room_of_objects(["television", "couch"], walked)[0] == "home_office"
+    assert room_of_objects(["bed"], walked) == ("bedroom", {"bedroom": 1.0})
+    assert room_of_objects(["chair"], walked)[0] is None  # in every room: no majority
+    assert room_of_objects([], walked) == (None, {})
     program = Example("p", "Watch movie", ["Walk to home office", "Find couch"])
-    assert opening_in(program, "living_room", ROOMS).steps == ["Walk to living room", "Find couch"]
-    assert opening_in(Example("q", "x", ["Find couch"]), "living_room", ROOMS).steps == ["Find couch"]
+    assert opening_in(program, "bedroom", ROOMS).steps == ["Walk to bedroom", "Find couch"]
+    assert opening_in(Example("q", "x", ["Find couch"]), "bedroom", ROOMS).steps == ["Find couch"]
 
 
 def test_the_paper_preset_and_its_overrides():
-    from plan_kg.planner import Settings
+    from plan_kg.settings import Settings
 
-    paper = Settings.resolve("paper")
-    assert (paper.selector, paper.retrieve, paper.domain_hints) == ("generate", 0, False)
-    assert Settings.resolve("paper", retrieve=2).retrieve == 2  # a given option wins over the preset
-    default = Settings.resolve()
-    assert (default.selector, default.retrieve, default.knowledge) == ("score", 3, True)
+    selectors = plugins.step_selectors()
+    paper = Settings.resolve(selectors, "paper")
+    assert (paper.selection.selector, paper.exemplar_retrieval.retrieve, paper.adaption.domain_hints) == \
+        ("generate", 0, False)
+    assert paper.selector.to_dict() == {}  # the generate selector has no options of its own
+    assert Settings.resolve(selectors, "paper", retrieve=2).exemplar_retrieval.retrieve == 2  # given wins
+    default = Settings.resolve(selectors)
+    assert (default.selection.selector, default.exemplar_retrieval.retrieve, default.subgraph.knowledge) == \
+        ("score", 3, True)
+    assert default.selector.to_dict() == {"width": 8, "repeat_penalty": 1.0, "hint_bonus": 1.0, "length_stop": True,
+                                          "hints_in_prompt": False, "knowledge_in_full": True, "goal_wait": 3}
     with pytest.raises(PlanKGError, match="unknown preset 'gpt'; choose from: paper"):
-        Settings.resolve("gpt")
+        Settings.resolve(selectors, "gpt")
     with pytest.raises(PlanKGError, match="unknown retrieve_by 'steps'; choose from: task, program"):
-        Settings.resolve(retrieve_by="steps")
+        Settings.resolve(selectors, retrieve_by="steps")
 
 
-def test_every_ablation_is_named_in_the_evaluate_help():
-    from plan_kg.cli import evaluate
-    from plan_kg.planner import ABLATIONS
+def test_settings_come_from_the_caller_then_the_config_then_the_declaration(plan_kg_home):
+    from plan_kg.settings import Settings
 
-    source = Path(evaluate.__file__).read_text(encoding="utf-8")
-    assert all(name in source for name in ABLATIONS)
+    selectors = plugins.step_selectors()
+    plan_kg_home.mkdir(parents=True, exist_ok=True)
+    (plan_kg_home / "config.toml").write_text("[plan]\ntop_k = 4\nwidth = 6\nmodel = 'x'\n", encoding="utf-8")
+    settings = Settings.resolve(selectors, hops="2")  # -o gives strings: read as the declared type
+    assert (settings.subgraph.hops, settings.adaption.top_k, settings.selector.width) == (2, 4, 6)
+    assert Settings.resolve(selectors, top_k=7).adaption.top_k == 7
+    with pytest.raises(PlanKGError, match="unknown planner setting 'widht'; the settings: "):
+        Settings.resolve(selectors, widht=4)
+    with pytest.raises(PlanKGError, match="stage 'subgraph' option 'hops' must be int, got 'two'"):
+        Settings.resolve(selectors, hops="two")
+    with pytest.raises(PlanKGError, match="unknown step selector 'best'; choose from: generate, score"):
+        Settings.resolve(selectors, selector="best")
+    # A change of selector starts its options afresh; the stages' settings stay.
+    changed = settings.changed(selectors, selector="generate")
+    assert changed.selector.to_dict() == {} and changed.subgraph.hops == 2
+    assert changed.changed(selectors, selector="score").selector.width == 8
+    with pytest.raises(PlanKGError, match="step selector 'generate' has no option 'width'|unknown planner setting"):
+        changed.changed(selectors, width=3)

@@ -11,24 +11,27 @@
   included, as one batch on the prompt's key/value cache, the output layer restricted to the domain's
   words), less ``repeat_penalty`` for each time the plan already holds the step, plus ``hint_bonus`` for a
   hint; the rest rank after them. The plan stops when "Done" wins, or at the median length of the retrieved
-  programs (``length_stop``). Without retrieved programs (a domain with no pool) there is nothing to choose
-  among, and it writes the step as ``generate`` does.
+  programs (``length_stop``); its options are ``ScoreOptions``. Without retrieved programs (a domain with no
+  pool) there is nothing to choose among, and it writes the step as ``generate`` does.
 
 A selector returns every candidate it scored, best first, so a caller that cannot carry a step out (an
-executor) can take the next one.
+executor) can take the next one. A selector class names its options class (``options``, a
+``plan_kg.options.Options``) and is made from one: ``ScoreSelector(ScoreOptions(width=4))``.
 """
 
 import statistics
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import cast
 
 from plan_kg.errors import PlanKGError
 from plan_kg.generation import GenerationOptions
-from plan_kg.protocols import Admissible, Backend, ScoringBackend
+from plan_kg.options import Options, option
+from plan_kg.protocols import Admissible, Choice, Scored, ScoringBackend, StepContext
 
 MAX_NEW_TOKENS = 24  # a step is about 8 tokens; this leaves room and bounds a runaway line
 ALTERNATIVES = 5  # nearest admissible steps the generate selector ranks for a line
 HINT_DISTANCE = 2  # a hint's place in the plan, for the score selector's tie-break (it has none in a program)
+KNOWLEDGE = ("hint", "object", "goal")  # the candidates the graph gave, not the retrieved programs
 
 
 def display(step: str) -> str:
@@ -47,40 +50,14 @@ def build_prompt(task: str, steps: list[str], knowledge: list[str], exemplar: st
     return f"{exemplar}\n\n{body}" if exemplar else body
 
 
-@dataclass
-class StepContext:
-    """What a selector knows about the plan being written; ``programs`` are retrieved, most similar last."""
-
-    task: str
-    backend: Backend
-    admissible: Admissible | None
-    knowledge: list[str]
-    exemplar: str | None = None
-    programs: list = field(default_factory=list)  # plan_kg.datasets.Example
-    done: str = "Done"
-    threshold: float = 0.7
-    seed: int | None = 0
-    memo: dict = field(default_factory=dict)  # a selector's per-plan state (its shortlist)
-
-
-@dataclass(frozen=True)
-class Scored:
-    step: str
-    score: float
-    parts: dict  # what the score is made of, for --explain
-
-
-@dataclass
-class Choice:
-    ranked: list[Scored]  # best first; empty when the selector stops the plan
-    generated: str | None = None  # the model's own line, where the selector wrote one
-    stop: str | None = None  # why the plan ends here, when it does
-
-
 class GenerateSelector:
     """The paper's step: greedy free text, translated to the nearest admissible steps."""
 
     name = "generate"
+    options = Options  # none of its own
+
+    def __init__(self, options: Options | None = None):
+        pass
 
     def choose(self, context: StepContext, steps: list[str]) -> Choice:
         options = GenerationOptions(n=1, max_new_tokens=MAX_NEW_TOKENS, temperature=0.0, stop=("\n",),
@@ -98,18 +75,43 @@ class GenerateSelector:
         return Choice(ranked, text, stop)
 
 
+@dataclass(frozen=True)
+class ScoreOptions(Options):
+    """The ``score`` selector's options (``-o``, ``[plan]`` in config.toml, ``plan-kg options``)."""
+
+    width: int = option(8, "Candidates scored in full each step: those whose first word is likeliest.")
+    repeat_penalty: float = option(1.0, "Subtracted from a step's score once for each earlier use of it.",
+                                   experiment=True)
+    hint_bonus: float = option(1.0, "Added to a knowledge hint's score: a prior for the graph over the programs.",
+                               experiment=True)
+    length_stop: bool = option(True, "Stop at the median length of the retrieved programs.", experiment=True)
+    hints_in_prompt: bool = option(False, "Show the hints on a \"Hints:\" line too, not only as candidates.",
+                                   experiment=True)
+    knowledge_in_full: bool = option(True, "Score the knowledge's candidates (hints, the task's objects, goal "
+                                     "steps) in full every step, whatever their first word.", experiment=True)
+    goal_wait: int = option(3, "Steps past the programs' median length a plan may take to reach a goal step.",
+                            experiment=True)
+
+    def check(self) -> None:
+        if self.width < 1:
+            raise PlanKGError("width must be at least 1")
+
+
 class ScoreSelector:
     """The model's log-likelihood of each shortlisted admissible step, with a repeat penalty."""
 
     name = "score"
+    options = ScoreOptions
 
-    def __init__(self, repeat_penalty: float = 1.0, length_stop: bool = True, width: int = 8,
-                 hints_in_prompt: bool = False, hint_bonus: float = 0.0):
-        self.hint_bonus = hint_bonus
-        self.repeat_penalty = repeat_penalty
-        self.length_stop = length_stop
-        self.width = width
-        self.hints_in_prompt = hints_in_prompt
+    def __init__(self, options: ScoreOptions | None = None):
+        options = options or ScoreOptions()
+        self.hint_bonus = options.hint_bonus
+        self.repeat_penalty = options.repeat_penalty
+        self.length_stop = options.length_stop
+        self.width = options.width
+        self.hints_in_prompt = options.hints_in_prompt
+        self.knowledge_in_full = options.knowledge_in_full
+        self.goal_wait = options.goal_wait
 
     def shortlist(self, context: StepContext) -> list[tuple[str, str]]:
         """(admissible step, source) of every candidate, without repeats, "Done" last."""
@@ -127,8 +129,9 @@ class ScoreSelector:
             hints = context.knowledge
             if context.admissible is not None and hints:  # raw hints (an ablation) only as admissible steps
                 hints = [m.step for m in context.admissible.match(hints) if m.score >= context.threshold]
-            for hint in hints:
-                found.setdefault(hint, "hint")
+            for source, steps in (("hint", hints), ("object", context.objects), ("goal", context.goals)):
+                for step in steps:
+                    found.setdefault(step, source)
             found.pop(context.done, None)
             found[context.done] = "done"
             context.memo["shortlist"] = list(found.items())
@@ -148,7 +151,9 @@ class ScoreSelector:
         if not context.programs:
             return GenerateSelector().choose(context, steps)
         target = self.target_length(context)
-        if target is not None and len(steps) >= target:
+        # At the programs' length the plan ends, unless it has not reached a goal step yet: then it may go on.
+        reached = not context.goals or set(context.goals) & set(steps)
+        if target is not None and len(steps) >= target and (reached or len(steps) >= target + self.goal_wait):
             return Choice([], stop="length")
         shortlist = self.shortlist(context)
         if not hasattr(context.backend, "score"):
@@ -168,14 +173,17 @@ class ScoreSelector:
         # in the retrieved programs go first.
         distances = [self.distance(context, step, len(steps)) for step, _ in shortlist]
         order = sorted(range(len(texts)), key=lambda i: (-round(first[i], 3), distances[i]))
-        full = order[: self.width] + [len(texts) - 1] * (len(texts) - 1 not in order[: self.width])  # and "Done"
+        full = list(dict.fromkeys(order[: self.width] + [i for i, (_, source) in enumerate(shortlist)
+                                                         if self.knowledge_in_full and source in KNOWLEDGE]
+                                  + [len(texts) - 1]))  # and "Done"
         scored = dict(zip(full, backend.score(prompt, [texts[i] for i in full], vocabulary), strict=True))
         ranked, rest = [], []
         for i, (step, source) in enumerate(shortlist):
             repeat = -self.repeat_penalty * steps.count(step)
             if i in scored:
                 mean = sum(scored[i]) / len(scored[i])
-                bonus = self.hint_bonus if source == "hint" else 0.0
+                # The prior for the graph's steps holds until the plan has them: it must not pull one back in a loop.
+                bonus = self.hint_bonus if source in KNOWLEDGE and step not in steps else 0.0
                 parts = {"source": source, "logprob": mean, "repeat": repeat}
                 ranked.append(Scored(step, mean + repeat + bonus, {**parts, "bonus": bonus} if bonus else parts))
             else:  # not scored in full: after those that were, by their first word
