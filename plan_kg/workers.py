@@ -6,6 +6,10 @@ the next whenever it is free, so a slow item never holds up the others. Processe
 backend: a local model plans in parallel only so, and with an HTTP backend N workers keep N requests in
 flight without asking any plugin (store, translator, backend) to be thread-safe.
 
+A worker may tell of an item before its answer: ``report(data)`` inside ``work`` sends a ``Progress``, which
+``receive`` hands to its caller's callback (``plan-kg serve`` streams a plan's stages and steps so); ``run``
+drops such messages.
+
 Workers ignore SIGINT: Ctrl-C reaches the whole process group, and this process alone decides what it means.
 Whatever ends the run here (Ctrl-C, SIGTERM, an error, a worker that died) terminates every worker before
 ``run`` returns or raises: SIGTERM reaches this process alone (``kill PID``), and would otherwise end it at
@@ -16,7 +20,8 @@ import contextlib
 import multiprocessing
 import signal
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from multiprocessing.process import BaseProcess
 from typing import Any
@@ -24,6 +29,31 @@ from typing import Any
 from plan_kg.errors import PlanKGError
 
 STOP_SECONDS = 10  # how long a worker told to stop may take before it is killed
+
+_channel: Connection | None = None  # in a worker process: its end of the pipe, for ``report``
+
+
+@dataclass(frozen=True)
+class Progress:
+    """A message a worker sends about the item it works on, ahead of the item's answer."""
+
+    data: Any
+
+
+def report(data: Any) -> None:
+    """From inside ``work`` in a worker process: send ``data`` (picklable) to the caller now, ahead of the item's
+    answer. Outside a worker it does nothing."""
+    if _channel is not None:
+        _channel.send(Progress(data))
+
+
+def receive(channel: Connection, on_progress: Callable[[Any], None] | None = None) -> tuple[Any, str | None]:
+    """The answer of the item a worker works on, ``(result, None)`` or ``(None, error message)``; the progress it
+    reports on the way goes to ``on_progress`` as it comes (dropped where None). EOFError: the worker died."""
+    while isinstance(message := channel.recv(), Progress):
+        if on_progress is not None:
+            on_progress(message.data)
+    return message
 
 
 def _stop(_signal, _frame):
@@ -33,6 +63,8 @@ def _stop(_signal, _frame):
 
 
 def _worker(setup: Callable, args: tuple, work: Callable, channel) -> None:
+    global _channel
+    _channel = channel
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):  # blocked by the parent until now
@@ -68,11 +100,14 @@ def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence
         while busy:
             for channel in wait(list(busy)):  # type: ignore[assignment]  # wait() gives back what it is given
                 try:
-                    result, error = channel.recv()
+                    message = channel.recv()
                 except EOFError:
                     workers[channel].join(5)
                     code = workers[channel].exitcode
                     raise PlanKGError(f"a worker process died (exit code {code}) before its work was done") from None
+                if isinstance(message, Progress):  # nobody here asked for it
+                    continue
+                result, error = message
                 if error is not None:
                     raise PlanKGError(error)
                 on_result(busy.pop(channel), result)
@@ -88,9 +123,10 @@ def run(jobs: int, setup: Callable, args: tuple, work: Callable, items: Sequence
 
 def start(jobs: int, setup: Callable, args: tuple, work: Callable) -> dict[Connection, BaseProcess]:
     """``jobs`` worker processes, each running ``state = setup(*args)`` and then ``work(state, item)`` for every
-    item sent down its pipe, answering ``(result, None)`` or, once, ``(None, error message)`` before it ends:
-    ``{pipe: process}``. ``run`` uses them for a batch, ``plan-kg serve`` (``plan_kg.serve.pool``) for requests.
-    May be called from any thread; ``stop`` ends them."""
+    item sent down its pipe, answering ``(result, None)`` (after any ``Progress`` it reports: read the answer with
+    ``receive``) or, once, ``(None, error message)`` before it ends: ``{pipe: process}``. ``run`` uses them for a
+    batch, ``plan-kg serve`` (``plan_kg.serve.pool``) for requests. May be called from any thread; ``stop`` ends
+    them."""
     context = multiprocessing.get_context("spawn")
     started: dict[Connection, BaseProcess] = {}
     # Started with SIGINT and SIGTERM blocked, which they inherit, so that a Ctrl-C while a worker is still
@@ -121,7 +157,7 @@ def start(jobs: int, setup: Callable, args: tuple, work: Callable) -> dict[Conne
 
 
 @contextlib.contextmanager
-def _signals_held():
+def _signals_held() -> Iterator[None]:
     """SIGINT and SIGTERM noted rather than acted on inside the block, and acted on as it ends (handlers can be
     changed in the main thread alone; a signal is acted on there, so another thread needs no holding)."""
     if threading.current_thread() is not threading.main_thread():
@@ -135,8 +171,8 @@ def _signals_held():
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
-        for sig in dict.fromkeys(caught):
-            signal.raise_signal(sig)
+        for number in dict.fromkeys(caught):
+            signal.raise_signal(number)
 
 
 def stop(workers: dict[Connection, BaseProcess]) -> None:

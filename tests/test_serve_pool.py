@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from plan_kg import workers as worker_processes
 from plan_kg.errors import PlanKGError
 from plan_kg.serve.pool import Full, Pool, WorkerLost
 
@@ -31,6 +32,11 @@ def work(state, item):
         return {"ok": os.getpid()}
     if kind == "die":
         os._exit(3)
+    if kind == "report":  # tells of its work as it goes, then answers
+        for number in range(value):
+            worker_processes.report(("step", number))
+            time.sleep(0.2)
+        return {"ok": value}
     return {"error": "unknown", "status": 500}
 
 
@@ -116,3 +122,22 @@ def test_a_closed_pool_refuses_and_fails_what_waited(pool):
     with pytest.raises(Full, match="stopping"):
         workers.submit(("sleep", 0))
     assert workers.status()["alive"] == 0
+
+
+def test_what_a_worker_reports_comes_as_it_is_made_and_before_the_answer(pool):
+    workers = pool(size=1, queue=1)
+    heard: list = []
+    job = workers.submit(("report", 4))
+    job.listener = lambda: heard.append(time.monotonic())
+    wait_until(lambda: len(heard) >= 1)
+    assert not job.future.done()  # the first report came while the work went on
+    assert job.future.result(SECONDS) == {"ok": 4}
+    assert job.take() == [("step", number) for number in range(4)] and job.take() == []
+    assert len(heard) >= 3 and heard[-1] - heard[0] >= 0.3  # (the first may come before the listener is set)
+
+
+def test_a_batch_run_drops_what_workers_report():
+    results: dict = {}
+    worker_processes.run(2, ready, ("loaded",), work, [("report", 2), ("sleep", 0), ("report", 1)],
+                         lambda index, result: results.update({index: result}))
+    assert results[0] == {"ok": 2} and results[2] == {"ok": 1} and set(results) == {0, 1, 2}

@@ -5,7 +5,8 @@ One thread drives each worker: it takes the next waiting job, sends it down the 
 reply. A full queue refuses a job at once (``Full``, the server's 503), a job cancelled while it waits (its
 client went away) leaves the queue at once, and a job cancelled while it runs is finished and its result
 dropped: stopping a worker mid-plan would cost a reload of the models. A worker that dies fails only the job it
-held (``WorkerLost``) and is started again.
+held (``WorkerLost``) and is started again. What a worker reports of a job before its answer
+(``plan_kg.workers.report``) is kept on the job, in order, for its client to take as it comes (``Job.take``).
 """
 
 import collections
@@ -13,6 +14,7 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
@@ -46,6 +48,22 @@ class Job:
     queued_at: float = field(default_factory=time.monotonic)
     started_at: float | None = None
     cancelled: bool = False
+    # What the worker reported of the job so far, not yet taken; ``listener()`` is called (in the pool's thread)
+    # as each comes, and all of them come before the future's result.
+    reported: collections.deque = field(default_factory=collections.deque)
+    listener: Callable[[], None] | None = None
+
+    def progress(self, data) -> None:
+        self.reported.append(data)
+        if self.listener is not None:
+            self.listener()
+
+    def take(self) -> list:
+        """What the worker reported since the last call, oldest first."""
+        taken = []
+        while self.reported:
+            taken.append(self.reported.popleft())
+        return taken
 
 
 @dataclass(eq=False)
@@ -91,7 +109,7 @@ class Pool:
         # The first item a worker gets waits for its setup: the reply says the models are loaded, or why not.
         try:
             slot.channel.send(PING)
-            result, error = slot.channel.recv()
+            result, error = workers.receive(slot.channel)
         except (EOFError, OSError):
             slot.process.join(5)
             raise PlanKGError(f"a planner worker died while loading (exit code {slot.process.exitcode})") from None
@@ -165,7 +183,7 @@ class Pool:
         while (job := self._next(slot)) is not None:
             try:
                 slot.channel.send(job.item)
-                result, error = slot.channel.recv()
+                result, error = workers.receive(slot.channel, job.progress)
             except (EOFError, OSError):
                 result, error = None, "lost"
             with self.condition:
