@@ -105,6 +105,7 @@ def test_health_says_what_the_server_loaded_and_wants_its_token(server):
     assert (health["status"], health["backend"], health["model"], health["domain"]) == \
         ("ok", "hf", "gemma-3-270m", "robothow")
     assert health["settings"]["max_steps"] == STEPS and {"robothow", "wikihow", "open"} <= set(health["domains"])
+    assert health["settings"]["width"] == 8 and "no-adaption" in health["ablations"]
     assert health["pool"]["workers"] == 1 and health["pool"]["queue_limit"] == 2
     for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": f"Basic {server.token}"}):
         status, answer_headers, body = server.request("GET", "/v1/health", headers=headers, token=False)
@@ -184,10 +185,14 @@ def test_plan_uses_a_running_server_and_imports_no_model_library(server, watch_t
     assert report["heavy"] == []  # so it starts in a fraction of a second (the figures: benchmarks/serve.py)
     assert json.loads(out)["steps"] == watch_tv["steps"]
     assert f"Planning on the server at {server.url}" in err
-    # PLAN_KG_SERVER names it as well; the table is the one the local path prints.
-    report, out, err = client("plan", "Watch TV", "--max-steps", STEPS, env={**token, "PLAN_KG_SERVER": server.url})
-    assert report["code"] == 0, err
+    # PLAN_KG_SERVER names it as well; the table is the one the local path prints, --explain too; a setting given
+    # with -o travels (a backend's option cannot: below).
+    report, out, err = client("plan", "Watch TV", "--max-steps", STEPS, "-o", "width", 8, "--explain",
+                              env={**token, "PLAN_KG_SERVER": server.url})
+    assert report["code"] == 0 and report["heavy"] == [], err
     assert all(step in out for step in watch_tv["steps"]) and "Plan: Watch TV (robothow)" in out
+    kept = f"Subgraph: {len(watch_tv['trace']['edges'])} of {watch_tv['trace']['subgraph_edges']} edges kept"
+    assert kept in out and "Consensus" in out and "Timings: parsing" in out
     # Found on the default address, named by nobody; --no-server still plans here.
     monkeypatch.delenv("PLAN_KG_SERVER")
     default_port(plan_kg_home, server.port)
@@ -210,7 +215,7 @@ def error_line(err):
 
 def test_plan_on_a_named_server_says_what_cannot_travel(server):
     token = {"PLAN_KG_SERVE_TOKEN": server.token}
-    for extra in (("--model", "gpt2"), ("--db", "other.sqlite"), ("--domain", "my-steps.txt")):
+    for extra in (("--model", "gpt2"), ("--db", "other.sqlite"), ("--domain", "my-steps.txt"), ("-o", "threads", 2)):
         report, _, err = client("plan", "Watch TV", "--server", server.url, *extra, env=token)
         assert report["code"] == 1 and "cannot be sent to a server" in error_line(err)
     report, _, err = client("plan", "Watch TV", "--server", server.url)  # no token
@@ -231,10 +236,28 @@ def events_of(text):
     return found
 
 
-def test_stream_sends_the_stages_then_the_plan_itself(server, watch_tv):
-    status, headers, text = server.request("POST", "/v1/plan/stream", {"task": "Watch TV"})
-    assert status == 200 and headers["Content-Type"].startswith("text/event-stream")
-    events = events_of(text)
+def streamed(server, body):
+    """The events of ``/v1/plan/stream``, each with the time it arrived (read as they come)."""
+    connection = http.client.HTTPConnection(server.host, server.port, timeout=600)
+    connection.request("POST", "/v1/plan/stream", body=json.dumps(body).encode(),
+                       headers={"Content-Type": "application/json", "Authorization": f"Bearer {server.token}"})
+    response = connection.getresponse()
+    assert response.status == 200 and response.headers["Content-Type"].startswith("text/event-stream")
+    found, block = [], []
+    while line := response.readline().decode("utf-8"):
+        if line.strip():
+            block.append(line)
+            continue
+        (name, data), = events_of("".join(block))
+        found.append((name, data, time.monotonic()))
+        block = []
+    connection.close()
+    return found
+
+
+def test_stream_sends_each_stage_as_it_is_made_then_the_plan_itself(server, watch_tv):
+    arrived = streamed(server, {"task": "Watch TV"})
+    events = [(name, data) for name, data, _ in arrived]
     names = [name for name, _ in events]
     assert names[0] in ("queued", "started") and "started" in names
     assert names[names.index("started") + 1:] == ["subgraph"] + ["step"] * (names.count("step")) + \
@@ -249,13 +272,30 @@ def test_stream_sends_the_stages_then_the_plan_itself(server, watch_tv):
     steps = [data for name, data in events if name == "step"]
     assert [step["step"] for step in steps if step["step"]] == plan["trace"]["consensus"]["model_steps"]
     assert all(step["candidates"] and "source" in step["candidates"][0] for step in steps if step["step"])
+    assert [{key: step[key] for key in ("generated", "step", "score", "candidates")} for step in steps] == \
+        plan["trace"]["steps"] and [step["number"] for step in steps] == list(range(1, len(steps) + 1))
+    # Live: the subgraph came before the steps were chosen, and each step as it was chosen, not with the plan.
+    at = {name: seconds for name, _, seconds in reversed(arrived)}  # each event's first arrival
+    assert at["plan"] - at["subgraph"] >= 0.8 * plan["timings"]["selection"] > 0
+    assert at["plan"] - at["step"] >= 0.2 * plan["timings"]["selection"]
 
 
-def test_subgraph_execute_and_plugins_give_what_their_commands_print(server, cli, tmp_path):
-    status, _, subgraph = server.request("POST", "/v1/subgraph", {"task": "Watch TV", "hops": 1, "top_k": 3})
+def test_stream_of_a_composite_task_sends_each_part_in_turn(server):
+    events = [(name, data) for name, data, _ in streamed(server, {"task": "Watch TV and wash the dishes",
+                                                                  "settings": {"max_steps": 2}})]
+    parts = [(name, data["part"]) for name, data in events if name in ("subgraph", "step", "consensus")]
+    assert [part for _, part in parts] == sorted(part for _, part in parts) and {part for _, part in parts} == {0, 1}
+    assert [data["task"] for name, data in events if name == "subgraph"] == ["Watch TV", "wash the dishes"]
+    plan = events[-1][1]
+    assert events[-1][0] == "plan" and len(plan["trace"]["parts"]) == 2
+
+
+def test_subgraph_execute_plugins_and_options_give_what_their_commands_print(server, cli, tmp_path):
+    status, _, subgraph = server.request("POST", "/v1/subgraph", {"task": "Watch TV", "settings": {"hops": 1,
+                                                                                                  "top_k": 3}})
     code, out, err = cli("subgraph", "Watch TV", "--hops", 1, "--top-k", 3, "--json")
     assert status == 200 and code == 0, err
-    assert subgraph == json.loads(out) and subgraph["edges"]
+    assert subgraph == json.loads(out) and subgraph["edges"] and subgraph["kept"] == 3
 
     steps = ["walk to living_room", "find tv", "switch on tv", "find remote_control"]
     status, _, verdict = server.request("POST", "/v1/execute", {"task": "Watch TV", "steps": steps, "trace": {}})
@@ -268,6 +308,10 @@ def test_subgraph_execute_and_plugins_give_what_their_commands_print(server, cli
     status, _, plugins = server.request("GET", "/v1/plugins")
     code, out, _ = cli("plugins", "--json")
     assert status == 200 and plugins == json.loads(out)
+
+    status, _, options = server.request("GET", "/v1/options")
+    code, out, _ = cli("options", "--json")
+    assert status == 200 and options == json.loads(out)
 
 
 # Bad input: a 4xx with one line, on every endpoint; the server answers on.
@@ -303,7 +347,11 @@ BAD = [
     ("POST", "/v1/plan", {"task": "Watch TV", "settings": {"retrieve_by": "magic"}}, {}, 400),
     ("POST", "/v1/plan", {"task": "Watch TV", "settings": {"scene": "../../etc/passwd"}}, {}, 400),
     ("POST", "/v1/plan", {"task": "Watch TV", "settings": []}, {}, 400),
+    ("POST", "/v1/plan", {"task": "Watch TV", "settings": {"selector": "generate", "width": 4}}, {}, 400),
+    ("POST", "/v1/plan", {"task": "Watch TV", "settings": {"scene": 7}}, {}, 400),
     ("POST", "/v1/plan", {"task": "Watch TV", "preset": "best"}, {}, 400),
+    ("POST", "/v1/plan", {"task": "Watch TV", "ablation": ["no-brain"]}, {}, 400),
+    ("POST", "/v1/plan", {"task": "Watch TV", "ablation": "no-adaption"}, {}, 400),
     ("POST", "/v1/plan", {"task": "Watch TV", "seed": "1"}, {}, 400),
     ("POST", "/v1/plan", b'{"task": "Watch TV"}', {"Content-Type": "text/plain"}, 415),
     ("POST", "/v1/plan", BIG, {}, 413),
@@ -312,8 +360,12 @@ BAD = [
     ("POST", "/v1/plan/stream", BIG, {}, 413),
     ("POST", "/v1/subgraph", {}, {}, 400),
     ("POST", "/v1/subgraph", {"task": "\x00"}, {}, 400),
-    ("POST", "/v1/subgraph", {"task": "Watch TV", "hops": 4}, {}, 400),
-    ("POST", "/v1/subgraph", {"task": "Watch TV", "top_k": 0}, {}, 400),
+    ("POST", "/v1/subgraph", {"task": "Watch TV", "hops": 2}, {}, 400),
+    ("POST", "/v1/subgraph", {"task": "Watch TV", "settings": {"hops": 4}}, {}, 400),
+    ("POST", "/v1/subgraph", {"task": "Watch TV", "settings": {"top_k": 0}}, {}, 400),
+    ("POST", "/v1/subgraph", {"task": "Watch TV", "settings": {"top_k": 1000}}, {}, 400),
+    ("POST", "/v1/subgraph", {"task": "Watch TV", "settings": {"hopz": 1}}, {}, 400),
+    ("POST", "/v1/subgraph", {"task": "Watch TV", "domain": "/etc/passwd"}, {}, 400),
     ("POST", "/v1/subgraph", {"task": "Watch TV", "db": "/etc/passwd"}, {}, 400),
     ("POST", "/v1/subgraph", b"{", {}, 400),
     ("POST", "/v1/subgraph", BIG, {}, 413),
@@ -433,7 +485,7 @@ def test_load_every_request_is_answered_and_quick_requests_do_not_wait_for_plans
     def quick():
         while not stop.is_set():
             started = time.monotonic()
-            status, _, _ = server.request("POST", "/v1/subgraph", {"task": "Watch TV", "hops": 2})
+            status, _, _ = server.request("POST", "/v1/subgraph", {"task": "Watch TV", "settings": {"hops": 2}})
             quick_seconds.append(time.monotonic() - started)
             assert status == 200
             time.sleep(0.2)

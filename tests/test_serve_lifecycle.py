@@ -23,15 +23,26 @@ def test_serve_takes_every_planner_option_of_plan(cli):
     assert planner <= set(inspect.signature(serve.serve).parameters)
     assert {"host", "port", "token", "workers", "queue"} <= set(inspect.signature(serve.serve).parameters)
     code, out, _ = cli("serve", "--help")
-    assert code == 0 and all(flag in out for flag in ("--hops", "--no-adaption", "--execute", "--option", "--token"))
+    assert code == 0 and all(flag in out for flag in ("--hops", "--ablation", "--execute", "--option", "--token"))
     from plan_kg.cli import PAIR
 
-    values = {name: None for name in planner} | {"no_adaption": True, "no_symbolic": False, "execute": True,
+    # As plan reads them: the -o settings, the ablations over them, the named settings over both; -o keys that
+    # are no setting go to the backend.
+    values = {name: None for name in planner} | {"ablation": ["no-adaption", "no-voters"], "execute": True,
                                                  "hops": 2, "model": "gpt2", "db": "graph.sqlite", "seed": 0,
-                                                 "option": [f"threads{PAIR}2"]}
+                                                 "option": [f"threads{PAIR}2", f"width{PAIR}4", f"voters{PAIR}2",
+                                                            f"hops{PAIR}1"]}
     assert serve.planner_options(values) == {"model": "gpt2", "seed": 0, "store_options": {"db": "graph.sqlite"},
-                                             "backend_options": {"threads": "2"}, "adaption": False,
-                                             "execute": True, "hops": 2}
+                                             "backend_options": {"threads": "2"}, "width": "4", "voters": 0,
+                                             "adaption": False, "execute": True, "hops": 2}
+
+
+def test_a_bad_setting_or_backend_option_fails_before_any_model_loads():
+    for args, message in ((("-o", "hopz", "2"), "no option 'hopz'"), (("--hops", "7"), "hops must be 1, 2 or 3"),
+                          (("--ablation", "no-brain"), "unknown ablation 'no-brain'")):
+        done = run_plan_kg("serve", "--port", "0", *args, timeout=120)
+        assert done.returncode == 1 and done.stdout == "", done.stderr
+        assert len(done.stderr.splitlines()) == 1 and message in done.stderr, done.stderr
 
 
 def test_an_address_other_machines_reach_needs_a_token():

@@ -174,20 +174,16 @@ def subgraph(
     planner = plugins.get_planner(domain=domain, steps_file=steps_file, store=store,
                                   store_options={"db": db} if db else None, generation=False, **given)
     try:
-        state = planner.run(task, until="adaption")
+        result = retrieved(planner, task)
     finally:
         planner.store.close()
-    kept = {a.edge: a for a in state.edges}
-    edges = [{**asdict(edge), "kept": edge in kept, "cosine": kept[edge].cosine if edge in kept else None,
-              "adapted": kept[edge].adapted if edge in kept else None} for edge in state.subgraph]
-    result = {"task": state.task, "entities": state.entities, "concepts": state.concepts, "seeds": state.seeds,
-              "edges": edges, "kept": len(kept), "room": state.room}
     if json_output:
         print_json(result)
         return
-    mapped = ", ".join(f"{entity} -> {concept or '-'}" for entity, concept in state.concepts.items())
+    edges = result["edges"]
+    mapped = ", ".join(f"{entity} -> {concept or '-'}" for entity, concept in result["concepts"].items())
     print_table(
-        f"{len(edges)} edges around: {mapped or 'no known concept'}; {len(kept)} kept",
+        f"{len(edges)} edges around: {mapped or 'no known concept'}; {result['kept']} kept",
         ["seed", "hop", "head", "relation", "tail", "weight", "kept", "adapted"],
         [[e["seed"], e["hop"], e["head"], e["relation"], e["tail"], e["weight"], "yes" if e["kept"] else "",
           "" if e["adapted"] is None else f"{e['adapted']:.2f}"] for e in edges],
@@ -195,3 +191,14 @@ def subgraph(
 
 
 with_setting_options(subgraph, stages=("subgraph", "adaption"))
+
+
+def retrieved(planner, task: str) -> dict:
+    """What ``subgraph --json`` prints: the planner's stages up to adaption over ``task``, every edge of the
+    subgraph with the kept ones marked (``plan-kg serve`` answers ``/v1/subgraph`` with it too)."""
+    state = planner.run(task, until="adaption")
+    kept = {a.edge: a for a in state.edges}
+    edges = [{**asdict(edge), "kept": edge in kept, "cosine": kept[edge].cosine if edge in kept else None,
+              "adapted": kept[edge].adapted if edge in kept else None} for edge in state.subgraph]
+    return {"task": state.task, "entities": state.entities, "concepts": state.concepts, "seeds": state.seeds,
+            "edges": edges, "kept": len(kept), "room": state.room}

@@ -15,7 +15,7 @@ def list_options(json_output: bool = typer.Option(False, "--json", help="Print J
 
     declared = plugins.declared_options()
     if json_output:
-        print_json({"options": [asdict(item) for item in declared], "ablations": ABLATIONS, "presets": PRESETS})
+        print_json(listing())
         return
     print_table("plan-kg options (-o KEY VALUE, \\[plan] or \\[backends.NAME] in config.toml)",
                 ["owner", "option", "default", "type", "kind", "help"],
@@ -26,3 +26,11 @@ def list_options(json_output: bool = typer.Option(False, "--json", help="Print J
     print_table("Ablations and presets", ["name", "settings"],
                 [[name, ", ".join(f"{key}={value}" for key, value in change.items())]
                  for name, change in changes.items()])
+
+
+def listing() -> dict:
+    """What ``options --json`` prints (``plan-kg serve`` answers ``/v1/options`` with it too)."""
+    from plan_kg.settings import ABLATIONS, PRESETS
+
+    return {"options": [asdict(item) for item in plugins.declared_options()], "ablations": ABLATIONS,
+            "presets": PRESETS}

@@ -94,7 +94,7 @@ def explain_plan(result) -> None:
     mapped = [f"{entity} -> {concept}" for entity, concept in state.concepts.items() if concept]
     console.print(f"[bold]Concepts:[/bold] {', '.join(mapped) or 'none found'}")
     print_table(
-        f"Subgraph: {len(state.edges)} of {len(state.subgraph)} edges kept",
+        f"Subgraph: {len(state.edges)} of {result.trace['subgraph_edges']} edges kept",
         ["head", "relation", "tail", "hop", "stored", "cosine", "adapted"],
         [[a.edge.head, a.edge.relation, a.edge.tail, a.edge.hop, f"{a.edge.weight:.2f}",
           "" if a.cosine is None else f"{a.cosine:.2f}", f"{a.adapted:.2f}"] for a in state.edges],

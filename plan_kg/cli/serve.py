@@ -1,8 +1,9 @@
 """``plan-kg serve``: the planner loaded once, behind an HTTP JSON API and a web page (docs/serve.md).
 
 It takes every planner option of ``plan-kg plan`` (the signature of ``plan`` is read, so the two never drift
-apart), plus where to listen, the token, the workers and the queue. Nothing heavy is imported until it runs:
-every other command builds the same command line.
+apart: the settings' own options, ``--ablation``, ``-o KEY VALUE``), plus where to listen, the token, the
+workers and the queue. Nothing heavy is imported until it runs: every other command builds the same command
+line.
 """
 
 import inspect
@@ -18,35 +19,27 @@ import typer
 from plan_kg import config
 from plan_kg.cli import plan as plan_command
 from plan_kg.cli.output import err_console
+from plan_kg.cli.settings import ablation_changes, split_options
 from plan_kg.errors import PlanKGError
 from plan_kg.serve import DEFAULT_HOST, DEFAULT_PORT, TOKEN_ENV
 
 # ``plan``'s parameters that are no planner option.
 NOT_PLANNER = ("task", "explain", "json_output", "server", "no_server")
-# ``plan``'s options that choose what loads (Planner's own arguments) rather than a setting.
+# ``plan``'s options that choose what loads (``get_planner``'s own arguments) rather than a setting.
 LOADING = ("backend", "model", "translator", "translator_model", "domain", "steps_file", "store", "seed", "preset")
 
 
 def planner_options(values: dict[str, Any]) -> dict[str, Any]:
-    """The Planner's keyword arguments from ``plan``'s options, made as ``plan`` makes them: ``--no-X`` turns
-    setting X off, a flag such as ``--execute`` turns its setting on, an option left out (None) leaves its
-    setting to config.toml and the default."""
+    """``get_planner``'s keyword arguments from ``plan``'s options, made as ``plan`` makes them: the ``-o``
+    settings, the ablations over them, the settings' own options over both; ``-o`` keys that are no setting are
+    the backend's; an option left out (None) leaves its setting to config.toml and the default."""
     options: dict[str, Any] = {name: values[name] for name in LOADING if values.get(name) is not None}
     if values.get("db"):
         options["store_options"] = {"db": values["db"]}
-    options["backend_options"] = plan_command.backend_options(values.get("option"))
-    for name, value in values.items():
-        if name in LOADING or name in ("db", "option"):
-            continue
-        if name.startswith("no_"):
-            if value:
-                options[name[len("no_"):]] = False
-        elif isinstance(value, bool):
-            if value:
-                options[name] = True
-        elif value is not None:
-            options[name] = value
-    return options
+    settings, options["backend_options"] = split_options(values.get("option"))
+    named = {name: value for name, value in values.items()
+             if name not in (*LOADING, "db", "option", "ablation") and value is not None}
+    return {**options, **settings, **ablation_changes(values.get("ablation")), **named}
 
 
 def is_loopback(host: str) -> bool:
@@ -98,27 +91,32 @@ def serve(**values: Any) -> None:
     if workers < 1 or queue < 0:
         raise PlanKGError("--workers must be at least 1 and --queue at least 0")
     options = planner_options(values)
+    from plan_kg.serve import library
+
+    library.check_options(options)  # a bad setting or backend option fails now, before any model loads
     sock = listen_socket(host, port)
     url = url_of(sock, host)
     previous = signal.signal(signal.SIGTERM, _stop)
-    pool = None
+    pool = quick = None
     try:
         import uvicorn
 
         from plan_kg.serve import worker
-        from plan_kg.serve.app import ServerConfig, create_app
+        from plan_kg.serve.app import Quick, ServerConfig, create_app
         from plan_kg.serve.pool import Pool
 
         pool = Pool(workers, queue, worker.setup, (options,), worker.work)
         err_console.print(f"Loading models and the knowledge graph in {workers} worker process"
                           f"{'es' if workers > 1 else ''} ...")
+        quick = Quick(options)
+        warm = quick.start()  # this process's own planner (no language model) loads meanwhile
         pool.start()
+        warm.result()
         import importlib.metadata
 
         about = {**pool.about, "version": importlib.metadata.version("plan-kg")}
         about.pop("pid", None)
-        app = create_app(pool, ServerConfig(token=token, loopback=loopback, store=options.get("store"),
-                                            db=values.get("db"), about=about))
+        app = create_app(pool, quick, ServerConfig(token=token, loopback=loopback, about=about))
         logging.getLogger("plan_kg.serve").setLevel(logging.INFO)  # one line a request
 
         def ready() -> None:
@@ -142,6 +140,8 @@ def serve(**values: Any) -> None:
     finally:
         if pool is not None:
             pool.close()
+        if quick is not None:
+            quick.close()
         sock.close()
         signal.signal(signal.SIGTERM, previous)
     err_console.print("plan-kg serve: stopped")

@@ -4,7 +4,8 @@ OpenAPI schema at ``/v1/openapi.json``, and the page at ``/`` with its assets un
 Every error is ``{"error": "one line"}`` with a 4xx where the request is at fault and a 5xx where the server
 is; a message never repeats the request's input (it may be huge, or hold a secret). Planning goes to the
 worker pool (``plan_kg.serve.pool``); a subgraph and a simulator run are quick and run in this process, on
-one thread of their own (the sqlite store's connection belongs to the thread that opened it).
+one thread of their own (``Quick``: the sqlite store's connection belongs to the thread that opened it), with
+a planner of the knowledge stages alone (no language model).
 """
 
 import asyncio
@@ -14,8 +15,7 @@ import logging
 import math
 import time
 from collections.abc import Mapping
-from concurrent.futures import ThreadPoolExecutor
-from contextlib import asynccontextmanager
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from importlib.resources import files
 from typing import Any
@@ -30,6 +30,7 @@ from starlette.staticfiles import StaticFiles
 from plan_kg.errors import PlanKGError
 from plan_kg.serve import API, library
 from plan_kg.serve.pool import Full, Job, Pool, WorkerLost
+from plan_kg.serve.worker import Planners
 
 MAX_BODY = 256 * 1024  # bytes; a plan with its whole trace is about 20 KB
 MAX_STEPS_EXECUTED = 100
@@ -50,8 +51,6 @@ PAGE_HEADERS = {
 class ServerConfig:
     token: str | None = None
     loopback: bool = True  # bound to a loopback address: then only loopback Host headers are answered
-    store: str | None = None
-    db: str | None = None
     about: dict = field(default_factory=dict)  # what the workers loaded (backend, model, domain, settings)
 
 
@@ -67,8 +66,12 @@ class PlanRequest(BaseModel):
                                                  "own command line or config.")
     settings: dict[str, Any] = Field(default_factory=dict, description="Planner settings to change for this "
                                      "request, by name, e.g. {\"max_steps\": 5, \"adaption\": false}; GET "
-                                     "/v1/health lists them with the server's values.")
+                                     "/v1/health lists them with the server's values, GET /v1/options with their "
+                                     "types and help.")
     preset: str | None = Field(None, description="A preset applied before the settings: 'paper'.")
+    ablation: list[str] = Field(default_factory=list, description="Ablations (named sets of setting changes, as "
+                                "plan --ablation), applied after the preset and before the settings, e.g. "
+                                "[\"no-adaption\"]; GET /v1/options lists them.")
     seed: int | None = Field(None, description="Seed of sampling (PLAN decodes greedily).")
 
 
@@ -85,9 +88,10 @@ class PlanOut(BaseModel):
 class SubgraphRequest(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
     task: str = Field(examples=["Watch TV"])
-    hops: int | None = Field(None, ge=1, le=3, description="Hops from each entity (default 3).")
-    top_k: int | None = Field(None, ge=1, le=library.SETTING_LIMITS["top_k"],
-                              description="Edges kept per hop and entity (default 10).")
+    domain: str | None = Field(None, description="A registered domain; default: the server's.")
+    settings: dict[str, Any] = Field(default_factory=dict, description="Planner settings, as a plan request takes "
+                                     "them: those of the subgraph and adaption stages count, e.g. {\"hops\": 2, "
+                                     "\"top_k\": 5}.")
 
 
 class ExecuteRequest(BaseModel):
@@ -107,20 +111,11 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 log = logging.getLogger("plan_kg.serve")
 
 
-def create_app(pool: Pool, config: ServerConfig):
-    """The ASGI application: FastAPI's, behind the ``Guard``."""
-    quick = Quick(config)
-    # Ready means ready: the store opened and the tagger loaded before the first request, not during it (and a
-    # store that cannot open is the command's one-line error).
-    quick.executor.submit(quick.call, lambda store: library.subgraph(store, "warm up", 1, 1)).result()
-
-    @asynccontextmanager
-    async def lifespan(app):
-        yield
-        quick.close()
-
+def create_app(pool: Pool, quick: "Quick", config: ServerConfig):
+    """The ASGI application: FastAPI's, behind the ``Guard``. ``quick`` has started (``Quick.start``); its owner
+    closes it, as it closes ``pool``."""
     app = FastAPI(title="plan-kg", version=config.about.get("version", ""), docs_url=None, redoc_url=None,
-                  openapi_url=f"{API}/openapi.json", lifespan=lifespan,
+                  openapi_url=f"{API}/openapi.json",
                   description="PLAN, the neuro-symbolic procedural planner, as a service. Errors are "
                               "{\"error\": \"one line\"}.")
 
@@ -150,6 +145,7 @@ def create_app(pool: Pool, config: ServerConfig):
             **config.about,
             "domains": library.domain_names(),
             "presets": library.presets(),
+            "ablations": library.ablations(),
             "pool": status,
             "limits": {"body_bytes": MAX_BODY, "task_chars": library.MAX_TASK_CHARS,
                        "steps_executed": MAX_STEPS_EXECUTED, "step_chars": MAX_STEP_CHARS,
@@ -160,10 +156,15 @@ def create_app(pool: Pool, config: ServerConfig):
     async def plugins() -> dict:
         return {"plugins": library.plugin_listing()}
 
+    @app.get(f"{API}/options", summary="Every setting and option, its type, default and help, and the ablations "
+                                       "and presets, as plan-kg options --json lists them")
+    async def options() -> dict:
+        return library.option_listing()
+
     @app.post(f"{API}/plan", response_model=PlanOut, responses=ERRORS,
               summary="Plan a task: the same JSON as plan-kg plan --json")
     async def plan(body: PlanRequest, request: Request):
-        job = submit(pool, plan_item(body, links=False))
+        job = submit(pool, plan_item(body, stream=False))
         try:
             reply = await finished(pool, job, request)
         except Disconnected:
@@ -178,15 +179,19 @@ def create_app(pool: Pool, config: ServerConfig):
               summary="Plan a task, as server-sent events: queued, started, subgraph, step (one per step), "
                       "consensus, then plan (what /v1/plan returns), or error")
     async def plan_stream(body: PlanRequest):
-        job = submit(pool, plan_item(body, links=True))
+        job = submit(pool, plan_item(body, stream=True))
         return StreamingResponse(stream(pool, job), media_type="text/event-stream",
                                  headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"})
 
     @app.post(f"{API}/subgraph", responses=ERRORS,
-              summary="The task's entities and the subgraph around them, as plan-kg subgraph --json prints it")
+              summary="What the planner retrieves for a task (its stages up to adaption): every edge of the "
+                      "subgraph, the kept ones marked, as plan-kg subgraph --json prints it")
     async def subgraph(body: SubgraphRequest) -> dict:
         task = library.normalize_task(body.task)
-        return await quick.run(lambda store: library.subgraph(store, task, body.hops, body.top_k))
+        check_domain(body.domain)
+        settings = check_settings(body.settings)
+        return await quick.run(lambda planners: library.subgraph(
+            library.for_request(planners.get(body.domain), settings), task))
 
     @app.post(f"{API}/execute", responses=ERRORS,
               summary="Run a plan in VirtualHome's simulator: the verdict on each step, as plan-kg execute --json")
@@ -194,7 +199,7 @@ def create_app(pool: Pool, config: ServerConfig):
         steps = check_steps(body.steps)
         if body.scene is not None and body.scene not in library.scene_names():
             raise PlanKGError(f"unknown scene {body.scene[:100]!r}; choose from: {', '.join(library.scene_names())}")
-        return await quick.run(lambda store: library.execute(steps, body.scene))
+        return await quick.run(lambda planners: library.execute(steps, body.scene))
 
     static = files("plan_kg.serve").joinpath("static")
 
@@ -236,26 +241,33 @@ def check_settings(settings: dict) -> dict:
         allowed = types[name]
         wrong = isinstance(value, bool) != (bool in allowed) or not isinstance(value, allowed)
         if wrong or (isinstance(value, float) and not math.isfinite(value)):
-            kinds = ("a number" if float in allowed else "an integer" if int in allowed
-                     else "true or false" if bool in allowed else "a string or null")
-            raise PlanKGError(f"setting {name!r} takes {kinds}")
+            kinds = {bool: "true or false", int: "an integer", float: "a number", str: "a string", type(None): "null"}
+            said = [kinds[kind] for kind in allowed if not (kind is int and float in allowed)]
+            raise PlanKGError(f"setting {name!r} takes {' or '.join(said)}")
         limit = library.SETTING_LIMITS.get(name)
-        if limit is not None and value > limit:
+        if limit is not None and value is not None and value > limit:
             raise PlanKGError(f"setting {name!r} is at most {limit} on this server")
         if name == "scene" and value is not None and value not in library.scene_names():
             raise PlanKGError(f"unknown scene {value[:100]!r}; choose from: {', '.join(library.scene_names())}")
     return settings
 
 
-def plan_item(body: PlanRequest, links: bool) -> tuple:
+def check_domain(domain: str | None) -> None:
+    if domain is not None and domain not in library.domain_names():
+        raise PlanKGError(f"unknown domain {domain[:100]!r}; choose from: {', '.join(library.domain_names())}")
+
+
+def plan_item(body: PlanRequest, stream: bool) -> tuple:
     """The work item of a plan request, checked as far as this process can (the worker checks the rest)."""
     task = library.normalize_task(body.task)
-    if body.domain is not None and body.domain not in library.domain_names():
-        raise PlanKGError(f"unknown domain {body.domain[:100]!r}; choose from: {', '.join(library.domain_names())}")
+    check_domain(body.domain)
     if body.preset is not None and body.preset not in library.presets():
         raise PlanKGError(f"unknown preset {body.preset[:100]!r}; choose from: {', '.join(library.presets())}")
+    for name in body.ablation:
+        if name not in library.ablations():
+            raise PlanKGError(f"unknown ablation {name[:100]!r}; choose from: {', '.join(library.ablations())}")
     return ("plan", {"task": task, "domain": body.domain, "settings": check_settings(body.settings),
-                     "preset": body.preset, "seed": body.seed, "links": links})
+                     "preset": body.preset, "ablation": body.ablation, "seed": body.seed, "stream": stream})
 
 
 def check_steps(steps: list[str]) -> list[str]:
@@ -307,19 +319,35 @@ def event(name: str, data: Any) -> str:
 
 
 async def stream(pool: Pool, job: Job):
-    """The events of one plan. Until the planner reports its steps as it chooses them, the stages' results are
-    sent as soon as the plan is done, in the order they were made."""
+    """The events of one plan, each as it happens: ``queued`` (again as it moves up), ``started``, then what the
+    worker reports as the planner makes it (``subgraph``, a ``step`` each, ``consensus``: ``library.Events``),
+    then ``plan``, or ``error``."""
+    loop = asyncio.get_running_loop()
+    wake = asyncio.Event()
+
+    def listener() -> None:  # called in the pool's thread
+        loop.call_soon_threadsafe(wake.set)
+
+    job.listener = listener
     reply = asyncio.wrap_future(job.future)
     try:
         position = None
         while True:
+            wake.clear()
+            reported = job.take()  # before the position: a job that reported has started
             now = pool.position(job)
             if now != position:
                 position = now
                 yield event("started", {}) if now < 0 else event("queued", {"position": now})
-            done, _ = await asyncio.wait({reply}, timeout=POLL)
-            if done:
+            for name, data in reported:
+                yield event(name, data)
+            if reply.done():
                 break
+            woken = asyncio.ensure_future(wake.wait())
+            await asyncio.wait({reply, woken}, timeout=POLL, return_when=asyncio.FIRST_COMPLETED)
+            woken.cancel()
+        for name, data in job.take():  # the last ones come just before the answer
+            yield event(name, data)
         try:
             answer = reply.result()
         except WorkerLost as error:
@@ -328,34 +356,34 @@ async def stream(pool: Pool, job: Job):
         if "error" in answer:
             yield event("error", {"error": answer["error"], "status": answer["status"]})
             return
-        plan, links = answer["ok"]["plan"], answer["ok"]["links"]
-        trace = plan["trace"]
-        yield event("subgraph", {key: trace[key] for key in ("entities", "concepts", "seeds", "subgraph_edges",
-                                                            "edges", "procedural_prompt", "admissible_prompt",
-                                                            "room", "skipped_relations")}
-                    | {"links": links, "hops": trace["settings"]["hops"]})
-        for number, step in enumerate(trace["steps"], 1):
-            yield event("step", {"number": number, **step})
-        if trace.get("consensus"):
-            yield event("consensus", trace["consensus"])
-        yield event("plan", plan)
+        yield event("plan", answer["ok"]["plan"])
     finally:
+        job.listener = None
         pool.cancel(job)  # a client gone before the end frees its place; after the end this changes nothing
 
 
 class Quick:
-    """One thread for the quick requests (subgraph, execute), holding the graph store it opened."""
+    """One thread for the quick requests (subgraph, execute), holding the planners it built from the server's
+    options: the knowledge stages alone, no language model (``Planners``, one per domain)."""
 
-    def __init__(self, config: ServerConfig):
-        self.config = config
+    def __init__(self, options: dict):
+        self.options = options
         self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="quick")
-        self.store = None
+        self.planners: Planners | None = None
         self.pending = 0
+        self.closed = False
+
+    def start(self) -> Future:
+        """Build the planner and retrieve a first subgraph in the quick thread, now: ready means ready (the store
+        opened, the tagger and the translator loaded before the first request, and a store that cannot open is
+        the command's one-line error). The future's result says it is done."""
+        return self.executor.submit(self.call, lambda planners: library.subgraph(planners.get(None), "warm up"))
 
     def call(self, work):
-        if self.store is None:
-            self.store = library.open_store(self.config.store, self.config.db)
-        return work(self.store)
+        if self.planners is None:
+            library.quiet_threads()
+            self.planners = Planners(self.options, generation=False)
+        return work(self.planners)
 
     async def run(self, work):
         if self.pending >= MAX_QUICK:
@@ -367,9 +395,14 @@ class Quick:
             self.pending -= 1
 
     def close(self) -> None:
+        """Close the stores, in their own thread, and stop it (once)."""
+        if self.closed:
+            return
+        self.closed = True
+
         def close_store():
-            if self.store is not None:
-                self.store.close()
+            if self.planners is not None:
+                self.planners.close()
 
         self.executor.submit(close_store)
         self.executor.shutdown(wait=True)

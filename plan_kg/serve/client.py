@@ -49,7 +49,8 @@ def looks_like_file(domain: str | None) -> bool:
 def plan_on_server(server: str | None, no_server: bool, task: str, *, domain: str | None, settings: dict,
                    seed: int | None, preset: str | None, local_only: dict):
     """The Plan a server made of ``task``, or None: plan here (no server, or options only this process can
-    use). ``local_only`` maps each such option's name to its value (unset: None, False or empty).
+    use). ``settings`` are the ones given (its options, ``--ablation``, ``-o``), by name; ``local_only`` maps each
+    option that cannot travel to its value (unset: None, False or empty).
 
     Every setting is sent as this command resolves it (its options, the preset, config.toml, the defaults), so
     the server's own defaults do not change the plan: it is the one this command makes, with the server's
@@ -57,6 +58,9 @@ def plan_on_server(server: str | None, no_server: bool, task: str, *, domain: st
     url, named = server_url(server, no_server)
     if url is None:
         return None
+    from plan_kg import config
+
+    domain = config.setting("plan", "domain", domain)  # as get_planner reads it, so config.toml's counts here
     kept = [name for name, value in local_only.items() if value] + (["--domain FILE"] if looks_like_file(domain)
                                                                      else [])
     if kept:

@@ -1,7 +1,8 @@
 // The page of plan-kg serve: plain JavaScript and SVG, no library, nothing fetched from elsewhere.
-// It asks /v1/plan/stream for a plan and draws each event as it comes: the subgraph (seeds, kept edges and
-// their adapted weights, the hints they became), each step with the candidates it beat, the consensus, and
-// with the simulator box ticked each step's verdict (/v1/execute).
+// It asks /v1/plan/stream for a plan and draws each event as the planner makes it: the subgraph (seeds, kept
+// edges and their adapted weights, the hints they became), each step with the candidates it beat, the
+// consensus, and with the simulator box ticked each step's verdict (/v1/execute). A composite task ("A and B")
+// is planned part by part: each part's subgraph is added to the drawing, its steps under its own heading.
 "use strict";
 
 const SVG = "http://www.w3.org/2000/svg";
@@ -10,6 +11,7 @@ const TOKEN_KEY = "plan-kg-token";
 const $ = (id) => document.getElementById(id);
 let running = null; // the AbortController of the plan being streamed
 let lastTask = null; // the task whose graph is drawn
+let lastDomain = null;
 let lastGraph = null;
 
 // A token comes in the address's fragment (#token=...), which the browser never sends to the server, so it is
@@ -90,6 +92,7 @@ async function plan(event) {
   if (most > 0) body.settings.max_steps = most;
   clear();
   lastTask = task;
+  lastDomain = body.domain;
   const began = performance.now();
   const clock = setInterval(() => {
     if ($("status").dataset.phase === "planning") {
@@ -139,12 +142,25 @@ function element(tag, className, text) {
   return node;
 }
 
+function partHeading(number, task) { return element("li", "part", `Part ${number}: ${task}`); }
+
 function showSubgraph(data) {
   const hints = data.admissible_prompt.slice();
-  lastGraph = {edges: data.edges, seeds: data.seeds, links: data.links, hints, room: data.room, hops: data.hops};
+  if (data.part > 0 && lastGraph) { // the next part of a composite task: added to the drawing
+    if (data.part === 1) $("steps").prepend(partHeading(1, lastGraph.task));
+    $("steps").append(partHeading(data.part + 1, data.task));
+    lastGraph = {edges: lastGraph.edges.concat(data.edges), seeds: [...new Set(lastGraph.seeds.concat(data.seeds))],
+                 links: lastGraph.links.concat(data.links), hints: [...new Set(lastGraph.hints.concat(hints))],
+                 room: lastGraph.room || data.room, hops: data.hops, task: lastGraph.task,
+                 retrieved: lastGraph.retrieved + data.subgraph_edges};
+  } else {
+    lastGraph = {edges: data.edges, seeds: data.seeds, links: data.links, hints, room: data.room, hops: data.hops,
+                 task: data.task, retrieved: data.subgraph_edges};
+  }
   const took = drawGraph(lastGraph);
-  $("graph-summary").textContent = `${data.edges.length} of ${data.subgraph_edges} retrieved edges kept, ` +
-    `${hints.length} hints` + (data.room ? `, room: ${data.room}` : "") + ` (drawn in ${took.toFixed(0)} ms)`;
+  $("graph-summary").textContent = `${lastGraph.edges.length} of ${lastGraph.retrieved} retrieved edges kept, ` +
+    `${lastGraph.hints.length} hints` + (lastGraph.room ? `, room: ${lastGraph.room}` : "") +
+    ` (drawn in ${took.toFixed(0)} ms)`;
   $("all-edges").disabled = false;
 }
 
@@ -153,6 +169,7 @@ function fixed(value) { return value === null || value === undefined ? "" : Numb
 function showStep(data) {
   if (!data.step) return; // the record of why the plan stopped: shown with the plan
   const item = element("li");
+  item.value = data.number; // numbered within its part
   const line = element("div", "step");
   line.append(element("span", "text", data.step));
   const first = data.candidates.find((c) => c.step === data.step) || data.candidates[0];
@@ -177,7 +194,7 @@ function showStep(data) {
   details.append(table);
   item.append(details);
   $("steps").append(item);
-  $("plan-summary").textContent = `${$("steps").children.length} chosen so far`;
+  $("plan-summary").textContent = `${$("steps").querySelectorAll("li:not(.part)").length} chosen so far`;
 }
 
 function showConsensus(data) {
@@ -240,9 +257,8 @@ async function execute(steps, list) {
 async function allEdges() {
   if (!lastTask || !lastGraph) return;
   // As the planner retrieves them (50 edges a hop), before adaption kept the best.
-  const hops = lastGraph.hops || 3;
-  const response = await fetch("/v1/subgraph", {method: "POST", headers: headers(true),
-                                                body: JSON.stringify({task: lastTask, hops, top_k: 50})});
+  const body = {task: lastTask, domain: lastDomain, settings: lastGraph.hops ? {hops: lastGraph.hops} : {}};
+  const response = await fetch("/v1/subgraph", {method: "POST", headers: headers(true), body: JSON.stringify(body)});
   if (!response.ok) { status(await problem(response), true); return; }
   const data = await response.json();
   const key = (e) => `${e.head}|${e.relation}|${e.tail}`;
