@@ -77,6 +77,11 @@ class PlanState:
     notes: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
 
+    @property
+    def base(self) -> str:
+        """The task without its condition: what retrieval and the knowledge are about."""
+        return self.condition.base if self.condition else self.task
+
     def tell(self, event: str) -> None:
         if self.observe is not None:
             self.observe(event, self)

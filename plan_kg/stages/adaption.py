@@ -32,10 +32,10 @@ class Settings(Options):
 def run(state: PlanState, settings, parts: Parts) -> None:
     s: Settings = settings.adaption
     if s.adaption:
-        ranked = adapt(state.task, state.subgraph, parts.translator, s.cosine_threshold, s.edge_threshold)
+        ranked = adapt(state.base, state.subgraph, parts.translator, s.cosine_threshold, s.edge_threshold)
     else:
         ranked = by_weight(state.subgraph)
     rooms = parts.domain.rooms if s.domain_hints else ()
     if s.domain_hints:
         ranked = [a for a in ranked if actionable(a.edge, rooms)]
-    state.edges = select(ranked, s.top_k, concept_budget(state.task, s.concept_ratio))
+    state.edges = select(ranked, s.top_k, concept_budget(state.base, s.concept_ratio))

@@ -66,8 +66,7 @@ def opening_in(program: Example, room: str, rooms: tuple[str, ...]) -> Example:
 
 def run(state: PlanState, settings, parts: Parts) -> None:
     s: Settings = settings.exemplar_retrieval
-    # A task's condition is not what its neighbours are about: they are retrieved for the task without it.
-    task = state.condition.base if state.condition else state.task
+    task = state.base  # a task's condition is not what its neighbours are about
     retrieve = state.retriever or (lambda text, k, by, pick: nearest(parts, text, k, by, pick))
     if state.programs is None:
         state.programs = retrieve(task, s.retrieve, s.retrieve_by, s.representative) if s.retrieve else []

@@ -71,16 +71,18 @@ def task_objects(state: PlanState, parts: Parts, most: int, floor: float) -> lis
     vocabulary = parts.objects()
     if not vocabulary.usable:
         return []
+    rooms = set(parts.domain.rooms)  # a room is where the task happens, not a thing it uses
     words = [word for entity in state.entities for word in entity.split()]
-    own = [name for name in vocabulary.objects_of(list(dict.fromkeys(state.entities[1:] + words))) if name]
+    own = [name for name in vocabulary.objects_of(list(dict.fromkeys(state.entities[1:] + words)))
+           if name and name not in rooms]
     linked = [e.tail for e in state.subgraph if e.hop == 1 and e.relation in OBJECT_RELATIONS]
     if state.seeds:
         pointing = parts.store.incoming(state.seeds, relations=POINTING_AT, top_k=INCOMING)
         linked += [e.head for e in pointing]
-    graph = [name for name in vocabulary.objects_of(list(dict.fromkeys(linked))) if name and name not in own]
-    graph = list(dict.fromkeys(graph))
+    graph = list(dict.fromkeys(name for name in vocabulary.objects_of(list(dict.fromkeys(linked)))
+                               if name and name not in own and name not in rooms))
     if graph:  # by meaning: the cosine of the object's name and the task, as adaption ranks edges
-        vectors = parts.translator.embed([state.task, *(name.replace("_", " ") for name in graph)])
+        vectors = parts.translator.embed([state.base, *(name.replace("_", " ") for name in graph)])
         relevance = dict(zip(graph, (vectors[1:] @ vectors[0]).tolist(), strict=True))
         graph = sorted((name for name in graph if relevance[name] >= floor), key=lambda name: -relevance[name])
     return list(dict.fromkeys(own + graph))[:most]
