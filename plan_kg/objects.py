@@ -74,12 +74,12 @@ class DomainObjects:
         nearest in meaning when at least ``OBJECT_FLOOR`` similar ("vacuum" -> vacuum_cleaner), else None."""
         if not texts or not self.names:
             return [None] * len(texts)
-        if self._vectors is None:
-            self._vectors = self.translator.embed([name.replace("_", " ") for name in self.names])
         known = set(self.names)
         found: list[str | None] = [key if (key := "_".join(text.split())) in known else None for text in texts]
         missing = [i for i, name in enumerate(found) if name is None]
         if missing:
+            if self._vectors is None:
+                self._vectors = self.translator.embed([name.replace("_", " ") for name in self.names])
             similarity = self.translator.embed([texts[i] for i in missing]) @ self._vectors.T
             for row, i in enumerate(missing):
                 best = int(similarity[row].argmax())
