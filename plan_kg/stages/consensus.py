@@ -7,13 +7,15 @@ the plan's last step on its object. A plan an executor checked step by step is k
 
 from dataclasses import dataclass
 
-from plan_kg.consensus import agreement, most_agreed
+from plan_kg.consensus import agreement, most_agreed, overlap_f1
 from plan_kg.datasets import Example
 from plan_kg.errors import PlanKGError
 from plan_kg.knowledge import room_named
 from plan_kg.options import Options, option
 from plan_kg.selectors import admissible_program
 from plan_kg.state import Consensus, Parts, PlanState
+
+FOLLOWS = 0.8  # a plan's ROUGE-1 F1 with a retrieved program from which the plan says it follows that program
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,11 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         choose(state, settings, parts)
     if state.required and state.required not in state.steps:
         state.steps = with_required(state.steps, state.required, parts)
+    close = [(overlap_f1(state.steps, admissible_program(p, admissible, settings.selection.threshold)), p.task)
+             for p in state.programs or []]
+    if close and max(close)[0] >= FOLLOWS:
+        score, task = max(close)
+        state.notes.append(f"the plan follows the retrieved program of {task!r} closely (ROUGE-1 {score:.2f})")
 
 
 def choose(state: PlanState, settings, parts: Parts) -> None:
