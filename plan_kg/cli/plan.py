@@ -79,7 +79,21 @@ def execution_rows(result) -> list[list]:
 
 
 def explain_plan(result) -> None:
-    state = result.state
+    explain_state(result.state)
+    console.print("Timings: " + ", ".join(f"{name} {seconds:.2f}s" for name, seconds in result.timings.items()))
+
+
+def explain_state(state) -> None:
+    condition = state.condition
+    if condition:
+        console.print(f"[bold]Condition:[/bold] {condition.kind}: " + ", ".join(
+            f"{key} {value!r}" for key, value in condition.to_dict().items()
+            if key in ("base", "place", "required") and value))
+    for number, part in enumerate(state.parts, 1):  # a composite goal: each part planned on its own
+        console.print(f"[bold]Part {number}: {part.task}[/bold]")
+        explain_state(part)
+    if state.parts:
+        return
     console.print(f"[bold]Entities:[/bold] {', '.join(state.entities)}")
     mapped = [f"{entity} -> {concept}" for entity, concept in state.concepts.items() if concept]
     console.print(f"[bold]Concepts:[/bold] {', '.join(mapped) or 'none found'}")
@@ -93,6 +107,8 @@ def explain_plan(result) -> None:
         console.print(f"Edges with no operator: {state.skipped_relations}")
     console.print("[bold]P_G:[/bold] " + ("; ".join(state.procedural) or "(empty)"))
     console.print("[bold]P^_G:[/bold] " + ("; ".join(state.hints) or "(empty)"))
+    console.print(f"[bold]Task objects:[/bold] {', '.join(state.objects) or 'none'}; goal steps: "
+                  f"{'; '.join(state.goals) or 'none'}; room: {state.room or 'none'}")
     exemplars = [program.task for program in state.programs or []]
     console.print("[bold]Exemplars:[/bold] " + ("; ".join(exemplars) or "the domain's hand-written one"))
     written = state.written
@@ -113,7 +129,6 @@ def explain_plan(result) -> None:
         console.print(f"[bold]Consensus[/bold] (mean ROUGE-1 with the others and the voters: {voters}): {agreed}; "
                       "the plan is "
                       + ("the model's" if consensus.chosen == "model" else f"{consensus.chosen}'s program"))
-    console.print("Timings: " + ", ".join(f"{name} {seconds:.2f}s" for name, seconds in result.timings.items()))
 
 
 EXPLAINED = 5  # candidates shown per step (the trace keeps more)
