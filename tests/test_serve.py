@@ -280,14 +280,21 @@ def test_stream_sends_each_stage_as_it_is_made_then_the_plan_itself(server, watc
     assert at["plan"] - at["step"] >= 0.2 * plan["timings"]["selection"]
 
 
-def test_stream_of_a_composite_task_sends_each_part_in_turn(server):
-    events = [(name, data) for name, data, _ in streamed(server, {"task": "Watch TV and wash the dishes",
-                                                                  "settings": {"max_steps": 2}})]
+def test_a_composite_task_streams_each_part_in_turn_and_plan_explains_each(server):
+    task = "Watch TV and wash the dishes"
+    events = [(name, data) for name, data, _ in streamed(server, {"task": task, "settings": {"max_steps": 2}})]
     parts = [(name, data["part"]) for name, data in events if name in ("subgraph", "step", "consensus")]
     assert [part for _, part in parts] == sorted(part for _, part in parts) and {part for _, part in parts} == {0, 1}
     assert [data["task"] for name, data in events if name == "subgraph"] == ["Watch TV", "wash the dishes"]
     plan = events[-1][1]
     assert events[-1][0] == "plan" and len(plan["trace"]["parts"]) == 2
+    # plan --explain from the server's answer: each part's own subgraph, as its trace counts it.
+    report, out, err = client("plan", task, "--server", server.url, "--explain", "--max-steps", 2,
+                              env={"PLAN_KG_SERVE_TOKEN": server.token})
+    assert report["code"] == 0 and report["heavy"] == [], err
+    assert "Part 1: Watch TV" in out and "Part 2: wash the dishes" in out
+    for part in plan["trace"]["parts"]:
+        assert f"Subgraph: {len(part['edges'])} of {part['subgraph_edges']} edges kept" in out
 
 
 def test_subgraph_execute_plugins_and_options_give_what_their_commands_print(server, cli, tmp_path):

@@ -46,7 +46,8 @@ def plan(
     result = client.plan_on_server(server, no_server, task, domain=domain, settings=given, seed=seed, preset=preset,
                                    local_only={"--backend": backend, "--model": model, "--translator": translator,
                                                "--translator-model": translator_model, "--steps-file": steps_file,
-                                               "--store": store, "--db": db, "-o": backend_options})
+                                               "--store": store, "--db": db, "-o": backend_options},
+                                   explain=explain)
     if result is None:
         err_console.print("Loading models and the knowledge graph ...")
         planner = plugins.get_planner(backend=backend, model=model, translator=translator,
@@ -108,7 +109,7 @@ def explain_state(state) -> None:
     mapped = [f"{entity} -> {concept}" for entity, concept in state.concepts.items() if concept]
     console.print(f"[bold]Concepts:[/bold] {', '.join(mapped) or 'none found'}")
     print_table(
-        f"Subgraph: {len(state.edges)} of {result.trace['subgraph_edges']} edges kept",
+        f"Subgraph: {len(state.edges)} of {len(state.subgraph)} edges kept",
         ["head", "relation", "tail", "hop", "stored", "cosine", "adapted"],
         [[a.edge.head, a.edge.relation, a.edge.tail, a.edge.hop, f"{a.edge.weight:.2f}",
           "" if a.cosine is None else f"{a.cosine:.2f}", f"{a.adapted:.2f}"] for a in state.edges],

@@ -47,14 +47,15 @@ def looks_like_file(domain: str | None) -> bool:
 
 
 def plan_on_server(server: str | None, no_server: bool, task: str, *, domain: str | None, settings: dict,
-                   seed: int | None, preset: str | None, local_only: dict):
+                   seed: int | None, preset: str | None, local_only: dict, explain: bool = False):
     """The Plan a server made of ``task``, or None: plan here (no server, or options only this process can
     use). ``settings`` are the ones given (its options, ``--ablation``, ``-o``), by name; ``local_only`` maps each
     option that cannot travel to its value (unset: None, False or empty).
 
     Every setting is sent as this command resolves it (its options, the preset, config.toml, the defaults), so
     the server's own defaults do not change the plan: it is the one this command makes, with the server's
-    models (named on stderr)."""
+    models (named on stderr). With ``explain``, the subgraph of the task (or of each part of a composite one)
+    comes too, from ``/v1/subgraph`` with the plan's settings: the plan's trace holds the subgraph's size alone."""
     url, named = server_url(server, no_server)
     if url is None:
         return None
@@ -72,12 +73,16 @@ def plan_on_server(server: str | None, no_server: bool, task: str, *, domain: st
     if health is None:
         return None
     from plan_kg.cli.output import err_console
-    from plan_kg.serve.library import plan_from_dict, resolved_settings
+    from plan_kg.serve.library import plan_from_dict, resolved_settings, with_subgraph
 
     body = {"task": task, "domain": domain, "seed": seed, "settings": resolved_settings(preset, settings)}
     err_console.print(f"Planning on the server at {url} ({health.get('backend')} {health.get('model')}) ...")
     with err_console.status("planning", spinner="dots"):
-        return plan_from_dict(call(url, "/plan", body, PLAN_SECONDS))
+        plan = plan_from_dict(call(url, "/plan", body, PLAN_SECONDS))
+        for state in (plan.state.parts or [plan.state]) if explain else []:
+            with_subgraph(state, call(url, "/subgraph", {"task": state.task, "domain": domain,
+                                                         "settings": body["settings"]}, PLAN_SECONDS))
+    return plan
 
 
 def serving(url: str, named: bool) -> dict | None:

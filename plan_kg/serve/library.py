@@ -279,9 +279,12 @@ def plan_from_dict(data: dict):
     return Answered(data["task"], data["domain"], data["steps"], state, data["trace"]["settings"])
 
 
-def state_from_trace(task: str, trace: dict):
-    """The PlanState a trace was made from, as far as the trace holds it: the subgraph's edges are a count there
-    (``subgraph_edges``), the exemplars their tasks alone, the simulator's run its records."""
+def state_from_trace(task: str, trace: dict, given=None):
+    """The PlanState a trace was made from, as far as the trace holds it: the exemplars are their tasks alone
+    there, the simulator's run its records, and the subgraph's edges a count (``subgraph_edges``): ``subgraph``
+    is left empty (``with_subgraph`` fills it). A part's trace says neither its task nor, where it has none, its
+    condition: both are its part of the whole task's condition (``given``)."""
+    from plan_kg import parsing
     from plan_kg.conditions import Condition
     from plan_kg.datasets import Example
     from plan_kg.kg.edges import Edge
@@ -301,7 +304,9 @@ def state_from_trace(task: str, trace: dict):
         written = StepLoopResult([r.step for r in records if r.step], records, trace["stop_reason"])
     edges = [AdaptedEdge(Edge(e["head"], e["relation"], e["tail"], e["weight"], e["hop"], e["seed"]), e["cosine"],
                          e["adapted"]) for e in trace["edges"]]
-    state = PlanState(task, condition=condition(trace["condition"]), entities=trace["entities"],
+    found = condition(trace["condition"]) or given
+    parts = found.parts if found is not None else ()
+    state = PlanState(task, condition=found, entities=trace["entities"],
                       concepts=trace["concepts"], seeds=trace["seeds"], edges=edges,
                       skipped_relations=trace["skipped_relations"], procedural=trace["procedural_prompt"],
                       hints=trace["admissible_prompt"], objects=trace["objects"], object_steps=trace["object_steps"],
@@ -309,11 +314,19 @@ def state_from_trace(task: str, trace: dict):
                       room_votes=trace["room_votes"], written=written, notes=trace["notes"],
                       programs=[Example(name, name, []) for name in trace["exemplars"]],
                       consensus=Consensus(**trace["consensus"]) if trace["consensus"] else None,
-                      parts=[state_from_trace(part["condition"]["task"] if part["condition"] else task, part)
-                             for part in trace.get("parts", [])])
+                      parts=[state_from_trace(parsing.normalize_task(part.task), part_trace, part)
+                             for part, part_trace in zip(parts, trace.get("parts", []), strict=True)])
     if "execution" in trace:
         state.checker = Recorded(trace["execution"])  # type: ignore[assignment]
     return state
+
+
+def with_subgraph(state, retrieved: dict) -> None:
+    """Fill ``state.subgraph`` with the edges of ``retrieved`` (what ``subgraph`` gives of its task)."""
+    from plan_kg.kg.edges import Edge
+
+    state.subgraph = [Edge(e["head"], e["relation"], e["tail"], e["weight"], e["hop"], e["seed"])
+                      for e in retrieved["edges"]]
 
 
 class Recorded:
