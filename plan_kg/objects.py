@@ -21,6 +21,9 @@ AFFORDANCES = 2  # verbs besides the approach offered for an object, the ones it
 UNIVERSAL = 0.8  # a verb admitted for this share of the objects or more is no affordance
 USABLE = 0.1  # the share of one-object steps from which a domain's steps are read as verbs and objects
 OBJECT_FLOOR = 0.7  # least cosine of a concept's text to an object's name for the concept to be that object
+# A task's verb names a thing only when nearly its name ("vacuum" -> vacuum_cleaner, 0.85; "iron"): its meaning
+# is near too many ("wash" -> washing_machine 0.70, "pet" -> dog 0.80).
+VERB_FLOOR = 0.85
 
 
 class DomainObjects:
@@ -69,9 +72,9 @@ class DomainObjects:
         verbs.sort(key=lambda verb: -self.use[verb])
         return [f"{verb} {name}" for verb in [*APPROACH, *verbs[:AFFORDANCES]] if name in self.verbs.get(verb, ())]
 
-    def objects_of(self, texts: Sequence[str]) -> list[str | None]:
+    def objects_of(self, texts: Sequence[str], floor: float = OBJECT_FLOOR) -> list[str | None]:
         """Each concept text as an object: its own name ("remote control" -> remote_control), else the name
-        nearest in meaning when at least ``OBJECT_FLOOR`` similar ("vacuum" -> vacuum_cleaner), else None."""
+        nearest in meaning when at least ``floor`` similar ("vacuum" -> vacuum_cleaner), else None."""
         if not texts or not self.names:
             return [None] * len(texts)
         known = set(self.names)
@@ -83,5 +86,5 @@ class DomainObjects:
             similarity = self.translator.embed([texts[i] for i in missing]) @ self._vectors.T
             for row, i in enumerate(missing):
                 best = int(similarity[row].argmax())
-                found[i] = self.names[best] if similarity[row, best] >= OBJECT_FLOOR else None
+                found[i] = self.names[best] if similarity[row, best] >= floor else None
         return found

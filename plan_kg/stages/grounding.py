@@ -6,8 +6,8 @@
   domain's objects (``plan_kg.objects``) and ranked by meaning. Their steps ("find iron", "switch on iron")
   become candidates the selector scores in full every step.
 - **The goal steps** (``goal_steps``): the step that achieves the task: the task's own words and its verb phrase
-  translated, and the graph's HasLastSubevent of them, when the translation is close and its verb says
-  something (no mere approach, "walk to", "find"). The length stop waits for one.
+  translated, when the translation is close, acts on one object and its verb says something (no mere approach,
+  "walk to", "find"). The length stop waits for one.
 - **The room** (with ``domain_hints``): the domain room the task's objects stand in, by the domain's scenes;
   the retrieved programs' opening walk goes there, where they open with one.
 - **The condition** (``plan_kg.conditions``), with or without the graph: the task's own place is its room, and its
@@ -16,9 +16,10 @@
 
 from dataclasses import dataclass
 
+from plan_kg import parsing
 from plan_kg.domains import room_index
 from plan_kg.errors import PlanKGError
-from plan_kg.objects import APPROACH
+from plan_kg.objects import APPROACH, VERB_FLOOR
 from plan_kg.options import Options, option
 from plan_kg.state import Parts, PlanState
 
@@ -72,8 +73,10 @@ def task_objects(state: PlanState, parts: Parts, most: int, floor: float) -> lis
     if not vocabulary.usable:
         return []
     rooms = set(parts.domain.rooms)  # a room is where the task happens, not a thing it uses
-    words = [word for entity in state.entities for word in entity.split()]
-    own = [name for name in vocabulary.objects_of(list(dict.fromkeys(state.entities[1:] + words)))
+    tagged = dict(parsing.tag(state.base.lower().split()))
+    nouns = [text for text in state.entities[1:] if not tagged.get(text, "NN").startswith("VB")]
+    verbs = [word for word, tag in tagged.items() if tag.startswith("VB")]
+    own = [name for name in vocabulary.objects_of(nouns) + vocabulary.objects_of(verbs, VERB_FLOOR)
            if name and name not in rooms]
     linked = [e.tail for e in state.subgraph if e.hop == 1 and e.relation in OBJECT_RELATIONS]
     if state.seeds:
@@ -104,14 +107,14 @@ def room_of_objects(objects: list[str], rooms: tuple[str, ...]) -> tuple[str | N
 
 
 def goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:
-    """The admissible steps that achieve the task, best first: the nearest to the task's words, its verb phrase or
-    the graph's last subevent of them, at least ``GOAL_FLOOR`` similar, whose verb says something (not an
-    approach, nor a verb the domain admits for nearly everything, unless the task itself says it: "wash hands")."""
+    """The admissible steps that achieve the task, best first: the nearest to the task's words and its verb phrase,
+    at least ``GOAL_FLOOR`` similar, that say one of its words ("brush teeth" is no "eat toothbrush") and act on
+    one object (or none: "sleep") with a verb that says something
+    (not an approach, nor a verb the domain admits for nearly everything, unless the task itself says it: "wash
+    hands"). ConceptNet's last subevents are no goal: "turn off light" ends "turn on light" there."""
     admissible, vocabulary = parts.admissible(), parts.objects()
     assert admissible is not None
-    own = state.entities[:2]
-    last = [e.tail for e in state.subgraph if e.hop == 1 and e.relation == "HasLastSubevent" and e.head in own]
-    texts = list(dict.fromkeys(own + last))
+    texts = list(dict.fromkeys(state.entities[:2]))
     similarity = parts.translator.embed(texts) @ admissible.vectors.T
     found: dict[str, float] = {}
     for text, row in zip(texts, similarity, strict=True):
@@ -119,6 +122,9 @@ def goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:
             if row[i] < max(floor, GOAL_FLOOR):
                 break
             step = admissible.steps[i]
+            said = set(step.replace("_", " ").split()) & set(text.split())  # it says a word of the task's
+            if not said or (vocabulary.object_of_step(step) is None and " " in step):
+                continue
             verb = vocabulary.verb_of_step(step)
             if f" {verb} " in f" {text} " or (verb not in APPROACH and not vocabulary.universal(verb)):
                 found.setdefault(step, float(row[i]))
