@@ -84,6 +84,8 @@ class ScoreOptions(Options):
                                    experiment=True)
     hint_bonus: float = option(1.0, "Added to a knowledge hint's score: a prior for the graph over the programs.",
                                experiment=True)
+    object_bonus: float = option(0.5, "Added to the score of a step of the task's objects or a goal step.",
+                                 experiment=True)
     length_stop: bool = option(True, "Stop at the median length of the retrieved programs.", experiment=True)
     hints_in_prompt: bool = option(False, "Show the hints on a \"Hints:\" line too, not only as candidates.",
                                    experiment=True)
@@ -105,7 +107,7 @@ class ScoreSelector:
 
     def __init__(self, options: ScoreOptions | None = None):
         options = options or ScoreOptions()
-        self.hint_bonus = options.hint_bonus
+        self.bonus = {"hint": options.hint_bonus, "object": options.object_bonus, "goal": options.object_bonus}
         self.repeat_penalty = options.repeat_penalty
         self.length_stop = options.length_stop
         self.width = options.width
@@ -183,7 +185,7 @@ class ScoreSelector:
             if i in scored:
                 mean = sum(scored[i]) / len(scored[i])
                 # The prior for the graph's steps holds until the plan has them: it must not pull one back in a loop.
-                bonus = self.hint_bonus if source in KNOWLEDGE and step not in steps else 0.0
+                bonus = self.bonus.get(source, 0.0) if step not in steps else 0.0
                 parts = {"source": source, "logprob": mean, "repeat": repeat}
                 ranked.append(Scored(step, mean + repeat + bonus, {**parts, "bonus": bonus} if bonus else parts))
             else:  # not scored in full: after those that were, by their first word
