@@ -75,7 +75,7 @@ class Planner:
                  selectors: SelectorClasses, operators: Mapping[str, RelationOperator], *,
                  settings: Settings | None = None, seed: int | None = 0, scenes: Scenes = shipped_scene,
                  notes: tuple[str, ...] = ()):
-        """``backend`` None: a planner for the knowledge stages alone (``run(task, until="adaption")``).
+        """``backend`` None: a planner for the knowledge stages alone (``run(task, until="grounding")``).
         ``selectors`` maps each step selector's name to its class (``settings.selection.selector`` picks one);
         ``scenes`` gives a scene graph by name for ``execute``; ``notes`` go into every plan's trace."""
         self.backend = backend
@@ -93,9 +93,11 @@ class Planner:
 
     def with_settings(self, **changes) -> "Planner":
         """A planner sharing this one's models and store, with some settings changed (ablations, presets)."""
-        return Planner(self.backend, self.translator, self.store, self.domain, self.selectors, self.operators,
-                       settings=self.settings.changed(self.selectors, **changes), seed=self.seed,
-                       scenes=self.scenes, notes=self.notes)
+        other = Planner(self.backend, self.translator, self.store, self.domain, self.selectors, self.operators,
+                        settings=self.settings.changed(self.selectors, **changes), seed=self.seed,
+                        scenes=self.scenes, notes=self.notes)
+        other._pool = self.pool()  # the same pool, with its embeddings
+        return other
 
     def admissible(self) -> AdmissibleSteps | None:
         return None if self.domain.steps is None else admissible_steps(self.domain, self.translator)

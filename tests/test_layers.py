@@ -54,9 +54,9 @@ def graph() -> dict[str, set[str]]:
 
 
 def layer(name: str) -> int:
-    """0 for the top layer, len(LAYERS) for the core."""
+    """0 for the top layer, len(LAYERS) for the core; the package itself is its public API, beside the host."""
     for depth, prefixes in enumerate(LAYERS):
-        if any(name == p or name.startswith(p + ".") for p in prefixes if p != "plan_kg") or name == "plan_kg":
+        if any(name == p or (p != "plan_kg" and name.startswith(p + ".")) for p in prefixes):
             return depth
     return len(LAYERS)
 
@@ -95,6 +95,11 @@ def test_the_walk_sees_imports_in_function_bodies_and_under_type_checking():
     assert "plan_kg.plugins" in edges["plan_kg.cli.kg"]  # imported inside subgraph()
     assert "plan_kg.protocols" in edges["plan_kg.state"]  # under TYPE_CHECKING
     assert "plan_kg.config" in edges["plan_kg.domains"] and "plan_kg" not in edges["plan_kg.domains"]
+
+
+def test_the_layers_of_some_modules():
+    assert [layer(name) for name in ("plan_kg.default_plugins.cli", "plan_kg.cli.plan", "plan_kg.evaluation",
+                                     "plan_kg.plugins", "plan_kg", "plan_kg.planner")] == [0, 1, 2, 3, 3, 4]
 
 
 def test_the_cycle_finder_finds_a_cycle():

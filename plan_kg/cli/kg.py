@@ -164,8 +164,9 @@ def subgraph(
     json_output: bool = typer.Option(False, "--json", help="Print JSON."),
     **settings: Any,
 ) -> None:
-    """Show what the planner retrieves for TASK: its entities, the subgraph the store returns and the edges kept
-    after adaption, with the planner's own settings (no language model is loaded)."""
+    """Show what the planner retrieves for TASK: its entities, the subgraph the store returns, the edges kept
+    after adaption, and the task's objects, goal steps and room, with the planner's own settings (no language
+    model is loaded)."""
     from plan_kg import parsing, plugins
     from plan_kg.cli.settings import pairs
 
@@ -188,17 +189,21 @@ def subgraph(
         [[e["seed"], e["hop"], e["head"], e["relation"], e["tail"], e["weight"], "yes" if e["kept"] else "",
           "" if e["adapted"] is None else f"{e['adapted']:.2f}"] for e in edges],
     )
+    console.print(f"Task objects: {', '.join(result['objects']) or 'none'}; goal steps: "
+                  f"{'; '.join(result['goals']) or 'none'}; room: {result['room'] or 'none'}")
 
 
-with_setting_options(subgraph, stages=("subgraph", "adaption"))
+with_setting_options(subgraph, stages=("subgraph", "adaption", "grounding"))
 
 
 def retrieved(planner, task: str) -> dict:
-    """What ``subgraph --json`` prints: the planner's stages up to adaption over ``task``, every edge of the
-    subgraph with the kept ones marked (``plan-kg serve`` answers ``/v1/subgraph`` with it too)."""
-    state = planner.run(task, until="adaption")
+    """What ``subgraph --json`` prints: the planner's stages up to grounding over ``task``, every edge of the
+    subgraph with the kept ones marked, and the task's objects, goal steps and room (``plan-kg serve`` answers
+    ``/v1/subgraph`` with it too)."""
+    state = planner.run(task, until="grounding")
     kept = {a.edge: a for a in state.edges}
     edges = [{**asdict(edge), "kept": edge in kept, "cosine": kept[edge].cosine if edge in kept else None,
               "adapted": kept[edge].adapted if edge in kept else None} for edge in state.subgraph]
     return {"task": state.task, "entities": state.entities, "concepts": state.concepts, "seeds": state.seeds,
-            "edges": edges, "kept": len(kept), "room": state.room}
+            "edges": edges, "kept": len(kept), "objects": state.objects, "object_steps": state.object_steps,
+            "goals": state.goals, "room": state.room}
