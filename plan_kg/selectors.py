@@ -84,7 +84,7 @@ class ScoreOptions(Options):
                                    experiment=True)
     hint_bonus: float = option(1.0, "Added to a knowledge hint's score: a prior for the graph over the programs.",
                                experiment=True)
-    object_bonus: float = option(0.5, "Added to the score of a step of the task's objects or a goal step.",
+    object_bonus: float = option(0.0, "Added to the score of a step of the task's objects or a goal step.",
                                  experiment=True)
     length_stop: bool = option(True, "Stop at the median length of the retrieved programs.", experiment=True)
     hints_in_prompt: bool = option(False, "Show the hints on a \"Hints:\" line too, not only as candidates.",
