@@ -50,11 +50,14 @@ def test_watch_tv_plan_is_admissible_and_grounded(planner):
     assert list(plan.timings) == [*STAGE_NAMES, "total"]
 
 
-def test_watch_tv_walks_to_the_living_room_and_switches_on_the_tv(planner):
-    # The graph places a tv in the living room (the retrieved programs open in the home office) and its
-    # prerequisites switch it on.
+def test_watch_tv_opens_in_a_room_the_domains_programs_walk_to_and_switches_on_the_tv(planner):
+    # RobotHow's programs never walk to a "living room" (they open in the home office, dining room, bedroom and
+    # bathroom): the plan opens with a walk to one of those. The task's room, where the graph's objects name one
+    # by a majority of the scenes, is one of them too.
     plan = planner.plan("Watch TV")
-    assert plan.steps[0] == "walk to living_room" and plan.state.room == "living_room"
+    walked = plugins.domain("robothow").walked_rooms
+    assert "living_room" not in walked and plan.state.room in (None, *walked)
+    assert plan.steps[0] in {f"walk to {room}" for room in walked}
     assert {"switch on tv", "switch on television"} & set(plan.steps)
 
 
@@ -74,7 +77,9 @@ def test_ablations_change_what_the_prompt_holds(planner):
     no_symbolic = planner.with_settings(symbolic=False).run("Read book", until="knowledge_translation")
     assert no_symbolic.procedural == list(dict.fromkeys(a.edge.tail for a in no_symbolic.edges))
     raw = planner.with_settings(knowledge_translation=False).run("Read book", until="knowledge_translation")
-    assert raw.hints == raw.procedural == base.procedural
+    # Untranslated, the hints are P_G itself, after the walk to the task's room.
+    opening = [f"walk to {raw.room}"] if raw.room else []
+    assert raw.procedural == base.procedural and raw.hints == opening + raw.procedural
     assert base.hints != base.procedural
 
 
