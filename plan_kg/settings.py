@@ -42,6 +42,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-task-objects": {"objects": 0},
     "no-goal-steps": {"goal_steps": False},
     "no-object-consensus": {"keep_objects": False},
+    "no-goal-in-plan": {"goal_in_plan": False},
     "medoid": {"representative": "medoid"},  # not an ablation: the other program of each task, measured
 }
 

@@ -2,7 +2,9 @@
 with the highest mean ROUGE-1 F1 against the other candidates and the voters (``plan_kg.consensus``), the
 model's winning a tie; a program that breaks the task's condition, or names none of the task's objects where the
 model's plan names one, may vote but not replace it. Then a required step the plan still lacks goes in, after
-the plan's last step on its object. A plan an executor checked step by step is kept as it is.
+the plan's last step on its object, and so does the task's first goal step (``grounding``) where the plan holds
+none of them: a plan for "Switch on the laptop" switches it on. A plan an executor checked step by step is kept
+as it is.
 """
 
 from dataclasses import dataclass
@@ -26,6 +28,8 @@ class Settings(Options):
                          "the prompt).")
     keep_objects: bool = option(True, "A retrieved program that names none of the task's objects cannot replace a "
                                 "plan that names one.", experiment=True)
+    goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
+                                "last step on that object.", experiment=True)
 
     def check(self) -> None:
         if self.voters < 0:
@@ -46,6 +50,8 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         choose(state, settings, parts)
     if state.required and state.required not in state.steps:
         state.steps = with_required(state.steps, state.required, parts)
+    if s.goal_in_plan and state.goals and not set(state.goals) & set(state.steps):
+        state.steps = with_required(state.steps, state.goals[0], parts)
     close = [(overlap_f1(state.steps, admissible_program(p, admissible, settings.selection.threshold)), p.task)
              for p in state.programs or []]
     if close and max(close)[0] >= FOLLOWS:
