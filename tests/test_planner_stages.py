@@ -24,7 +24,7 @@ from plan_kg.knowledge import (
     select,
 )
 from plan_kg.stages.exemplar_retrieval import opening_in
-from plan_kg.steps import build_prompt, repeated_block, write_plan
+from plan_kg.steps import build_prompt, goes_round, repeated_block, write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import AdmissibleSteps
 
@@ -238,6 +238,12 @@ def test_repeated_block():
     assert repeated_block(["a", "b", "a", "b"]) == 2
     assert repeated_block(["a", "a"]) == 1
     assert repeated_block(["a", "b", "c", "a", "b"]) == 0
+
+
+def test_a_step_goes_round_when_it_repeats_the_last_block_or_comes_a_third_time():
+    assert goes_round(["a", "b"], "b") and goes_round(["a", "b", "a"], "b")
+    assert goes_round(["a", "x", "a", "y"], "a")  # a third time, round a longer loop
+    assert not goes_round(["a", "b"], "c") and not goes_round(["a", "x"], "a")
 
 
 def test_a_copied_hints_line_counts_as_its_first_hint(admissible):
@@ -476,6 +482,17 @@ def test_the_paper_preset_and_its_overrides():
         Settings.resolve(selectors, "gpt")
     with pytest.raises(PlanKGError, match="unknown retrieve_by 'steps'; choose from: task, program"):
         Settings.resolve(selectors, retrieve_by="steps")
+
+
+def test_each_ablation_changes_the_default_settings_it_names_and_no_others():
+    from plan_kg.settings import ABLATIONS, Settings
+
+    selectors = plugins.step_selectors()
+    default = Settings.resolve(selectors).flat()
+    for name, changes in ABLATIONS.items():
+        ablated = Settings.resolve(selectors).changed(selectors, **changes).flat()
+        moved = {key for key in default if key in ablated and ablated[key] != default[key]}
+        assert changes and moved == set(changes), name  # a selector's options go with it (generate has none)
 
 
 def test_settings_come_from_the_caller_then_the_config_then_the_declaration(plan_kg_home):
