@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
-from plan_kg.protocols import Admissible, Backend, StepSelector
+from plan_kg.protocols import Admissible, Backend, Scored, StepSelector
 from plan_kg.selectors import GenerateSelector, StepContext, build_prompt
 
 __all__ = ["StepLoopResult", "StepRecord", "build_prompt", "repeated_block", "write_plan"]
@@ -36,6 +36,20 @@ def goes_round(steps: list[str], step: str) -> bool:
     """Whether ``step`` after ``steps`` goes round: it repeats the last block of steps, or comes a third time
     (going round a longer loop)."""
     return bool(repeated_block(steps + [step])) or steps.count(step) >= 2
+
+
+def repair(step: str, steps: list[str], accept: Callable, repairs: Callable, depth: int = 2) -> str | None:
+    """The first step that ``repairs(step)`` asks for and ``accept`` takes, or that one of those asks for in turn
+    (``depth`` deep: "switch on tv" asks for "find tv", which a sitting character must stand up for)."""
+    for fix in repairs(step):
+        if goes_round(steps, fix):
+            continue
+        if accept(fix, steps):
+            return fix
+        deeper = repair(fix, steps, accept, repairs, depth - 1) if depth > 1 else None
+        if deeper is not None:
+            return deeper
+    return None
 
 
 @dataclass
@@ -79,6 +93,7 @@ def write_plan(
     object_steps: list[str] | None = None,
     goals: list[str] | None = None,
     opening: list[str] | None = None,
+    repairs: Callable[[str], list[str]] | None = None,
     on_step: Callable[[StepLoopResult], None] | None = None,
 ) -> StepLoopResult:
     """Write a plan step by step; ``admissible=None`` keeps the generated text (an open domain).
@@ -88,7 +103,10 @@ def write_plan(
     selector's whole ranking is refused. ``skip_loops``: a ranked step that would go round is passed over.
     ``distinct``: the chosen step, if already in the plan, ends it. ``object_steps`` and ``goals`` (the grounded
     knowledge) are the selector's to use. The plan starts with the ``opening`` steps (a place the task names),
-    each that ``accept`` takes. ``on_step(written)`` is told of each step taken.
+    each that ``accept`` takes. Where ``accept`` refuses the best step, ``repairs(step)`` may name what its failed
+    precondition asks for first (stand up, find its object, open it): the first of those that ``accept`` takes is
+    this turn's step (the next turn may then take the refused one); if none is taken, the next ranked step is.
+    ``on_step(written)`` is told of each step taken.
     """
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed,
@@ -118,7 +136,12 @@ def write_plan(
             best = ranked[0]
             record.step, record.score = best.step, best.score
         if accept is not None:
-            best = next((c for c in ranked if accept(c.step, written.steps)), None)
+            best = ranked[0] if accept(ranked[0].step, written.steps) else None
+            fix = repair(ranked[0].step, written.steps, accept, repairs) if best is None and repairs else None
+            if fix is not None:  # this turn takes what the refused step asks for first; the next turn may take it
+                best = Scored(fix, ranked[0].score, {"source": "repair"})
+            elif best is None:
+                best = next((c for c in ranked[1:] if accept(c.step, written.steps)), None)
             if best is None:
                 written.stop_reason = "refused"
                 break

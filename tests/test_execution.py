@@ -223,6 +223,45 @@ def test_the_step_checker_accepts_what_executes_and_records_what_it_refused():
                                               "reason": "<computer> was not walked to or found first"}]}]
 
 
+def test_a_refused_step_names_the_steps_its_precondition_asks_for():
+    from plan_kg.execution.checker import StepChecker
+
+    checker = StepChecker(prepare())
+    assert checker("walk to home office", []) and not checker("switch on computer", [])
+    assert checker.repairs("switch on computer") == ["find computer", "walk to computer"]
+    assert checker("find chair", []) and checker("sit on chair", [])
+    assert not checker("walk to kitchen", [])
+    assert checker.repairs("walk to kitchen") == ["stand up"]
+    assert checker.repairs("grab unicorn") == []  # never refused, or refused for no precondition: nothing to do
+
+
+class Ranked:
+    """A mock step selector: the same ranking every turn, "Done" once the plan holds ``last``."""
+
+    def __init__(self, steps, last):
+        self.steps, self.last = steps, last
+
+    def choose(self, context, steps):
+        from plan_kg.protocols import Choice, Scored
+
+        ranked = ["Done"] if self.last in steps else self.steps
+        return Choice([Scored(step, 0.0, {}) for step in ranked])
+
+
+def test_the_step_loop_takes_what_a_refused_step_asks_for_then_the_step():
+    from plan_kg.execution.checker import StepChecker
+    from plan_kg.steps import write_plan
+
+    selector = Ranked(["switch on computer", "find chair", "sit on chair"], "switch on computer")
+    for repair, expected in ((True, ["find computer", "switch on computer"]),
+                             (False, ["find chair", "sit on chair"])):
+        checker = StepChecker(prepare())
+        written = write_plan("Work", None, None, [], selector=selector, accept=checker, max_steps=4,
+                             skip_loops=True, repairs=checker.repairs if repair else None)
+        assert written.steps[: len(expected)] == expected, (repair, written.steps)
+        assert execute(written.steps, prepare()).executable
+
+
 @pytest.mark.slow
 def test_planning_with_the_simulator_keeps_only_steps_that_run():
     from plan_kg import get_planner

@@ -11,6 +11,7 @@ import time
 
 from plan_kg.execution.environment import Environment
 from plan_kg.execution.run import Simulation
+from plan_kg.execution.script import ConversionError, to_script
 
 
 class StepChecker:
@@ -46,6 +47,25 @@ class StepChecker:
                              "refused": self._refused})
         self._refused = []
         return True
+
+    def repairs(self, step: str) -> list[str]:
+        """The steps that the simulator's refusal of ``step`` asks for first, to try in turn: stand up where the
+        character sits or lies, the approach to the step's objects where they were not near, opening them where
+        one is closed, turning to them where the character does not face them; none for a step refused otherwise."""
+        reason = next((r["reason"] or "" for r in reversed(self._refused) if r["step"] == step), "")
+        try:
+            objects = to_script(step).objects
+        except ConversionError:
+            return []
+        if "is sitting" in reason or "is lying" in reason:
+            return ["stand up"]
+        if "closed" in reason:
+            return [f"open {name}" for name in objects]
+        if "does not face" in reason:
+            return [f"turn to {name}" for name in objects]
+        if "close to" in reason or "walked to or found" in reason:
+            return [f"{verb} {name}" for name in objects for verb in ("find", "walk to")]
+        return []
 
     def trace(self, plan_length: int) -> list[dict]:
         """One record per step of the final plan (the loop may drop a repeated tail it ran), then the candidates

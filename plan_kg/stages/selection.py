@@ -24,6 +24,8 @@ class Settings(Options):
                               experiment=True)
     stop_on_repeat: bool = option(True, "In a domain of distinct steps (WikiHow), a step already in the plan "
                                   "ends it.", experiment=True)
+    repair: bool = option(True, "With --execute, a step the simulator refuses for a precondition first gets the step "
+                          "it asks for (stand up, find its object, open it, turn to it).", experiment=True)
 
     def check(self) -> None:
         if self.max_steps < 1:
@@ -59,6 +61,15 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         object_steps=state.object_steps,
         goals=state.goals,
         opening=[f"walk to {place}"] if place else None,
+        repairs=repairs(state, parts) if state.checker is not None and s.repair else None,
         on_step=on_step,
     )
     state.steps = list(state.written.steps)
+
+
+def repairs(state: PlanState, parts: Parts):
+    """The simulator's repairs of a refused step (``StepChecker.repairs``) that are the domain's own steps."""
+    checker, admissible = state.checker, parts.admissible()
+    assert checker is not None and admissible is not None
+    steps = set(admissible.steps)
+    return lambda step: [fix for fix in checker.repairs(step) if fix in steps]
