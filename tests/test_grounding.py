@@ -154,3 +154,6 @@ def test_a_plan_that_holds_no_goal_step_gets_the_first(knowledge_planner):
         planner = Planner(DoneAtOnce(), p.translator, p.store, p.domain, p.selectors, p.operators, settings=settings)
         plan = planner.plan("Switch on the laptop")  # the mock model says "Done" at once
         assert plan.state.goals[0] == "switch on laptop" and plan.steps == expected
+    short = Planner(DoneAtOnce(), p.translator, p.store, p.domain, p.selectors, p.operators,
+                    settings=p.settings.changed(p.selectors, consensus=False, max_steps=1))
+    assert short.plan("Switch on the laptop").steps == ["switch on laptop"]  # within max_steps, the goal first

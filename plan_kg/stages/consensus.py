@@ -49,9 +49,9 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     if s.consensus and state.programs:
         choose(state, settings, parts)
     if state.required and state.required not in state.steps:
-        state.steps = with_required(state.steps, state.required, parts)
+        state.steps = with_required(state.steps, state.required, parts, settings.selection.max_steps)
     if s.goal_in_plan and state.goals and not set(state.goals) & set(state.steps):
-        state.steps = with_required(state.steps, state.goals[0], parts)
+        state.steps = with_required(state.steps, state.goals[0], parts, settings.selection.max_steps)
     close = [(overlap_f1(state.steps, admissible_program(p, admissible, settings.selection.threshold)), p.task)
              for p in state.programs or []]
     if close and max(close)[0] >= FOLLOWS:
@@ -102,12 +102,19 @@ def follows(steps: list[str], state: PlanState, parts: Parts) -> bool:
     return not state.required or state.required in steps
 
 
-def with_required(steps: list[str], required: str, parts: Parts) -> list[str]:
-    """``steps`` with the required step after the last step on its object, or at the end after finding it."""
+def with_required(steps: list[str], required: str, parts: Parts, most: int) -> list[str]:
+    """``steps`` with the required step after the last step on its object, or at the end after finding it; within
+    ``most`` steps, the plan's last steps giving way."""
     vocabulary = parts.objects()
     needed = vocabulary.object_of_step(required)
-    on_it = [i for i, step in enumerate(steps) if needed and vocabulary.object_of_step(step) == needed]
-    if on_it:
-        return [*steps[: on_it[-1] + 1], required, *steps[on_it[-1] + 1 :]]
     find = f"find {needed}"
-    return [*steps, *([find] if needed and find in vocabulary.steps_for(needed) else []), required]
+    for keep in range(len(steps), -1, -1):
+        kept = steps[:keep]
+        on_it = [i for i, step in enumerate(kept) if needed and vocabulary.object_of_step(step) == needed]
+        if on_it:
+            placed = [*kept[: on_it[-1] + 1], required, *kept[on_it[-1] + 1 :]]
+        else:
+            placed = [*kept, *([find] if needed and find in vocabulary.steps_for(needed) else []), required]
+        if len(placed) <= most:
+            return placed
+    return [required]
