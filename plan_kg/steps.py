@@ -104,9 +104,9 @@ def write_plan(
     ``distinct``: the chosen step, if already in the plan, ends it. ``object_steps`` and ``goals`` (the grounded
     knowledge) are the selector's to use. The plan starts with the ``opening`` steps (a place the task names),
     each that ``accept`` takes. Where ``accept`` refuses the best step, ``repairs(step)`` may name what its failed
-    precondition asks for first (stand up, find its object, open it): the first of those that ``accept`` takes is
-    this turn's step (the next turn may then take the refused one); if none is taken, the next ranked step is.
-    ``on_step(written)`` is told of each step taken.
+    precondition asks for first (stand up, find its object, open it, turn to it): the first of those that
+    ``accept`` takes is this turn's step (the next turn may then take the refused one); if none is taken, the next
+    ranked step is. ``on_step(written)`` is told of each step taken.
     """
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed,
