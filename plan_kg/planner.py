@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from plan_kg import parsing
-from plan_kg.conditions import Condition, parse
+from plan_kg.conditions import Condition, parse, room_named
 from plan_kg.datasets import Example
 from plan_kg.domains import Domain
 from plan_kg.execution.scenes import Scenes, shipped_scene
@@ -130,7 +130,8 @@ class Planner:
         if not condition.parts:
             state = self.run(task, condition=condition, **given)
         else:
-            state = joined(task, condition, [self.run(part.task, condition=part, **given) for part in condition.parts])
+            state = joined(task, condition, [self.run(part.task, condition=part, **given) for part in condition.parts],
+                           self.domain.rooms)
         return Plan(state.task, self.domain.name, state.steps, state, self.settings.flat())
 
     def run(self, task: str, until: str | None = None, **given) -> PlanState:
@@ -151,14 +152,17 @@ class Planner:
         return state
 
 
-def joined(task: str, condition: Condition, parts: list[PlanState]) -> PlanState:
+def joined(task: str, condition: Condition, parts: list[PlanState], rooms: tuple[str, ...]) -> PlanState:
     """A composite goal's plan: its parts' plans one after the other, less a part's opening walk to the room the
-    plan is in already (and any "Done" between them)."""
+    plan is in already (and any "Done" between them). The room is the last one walked to: a walk to a thing
+    ("walk to oven") does not leave it."""
     steps: list[str] = []
     for part in parts:
-        walks = [step for step in steps if step.startswith("walk to ")]
         rest = [step for step in part.steps if step.lower() != "done"]
-        if walks and rest[:1] == walks[-1:]:
+        walked = [room for step in steps if step.startswith("walk to ")
+                  for room in [room_named(step[len("walk to "):], rooms)] if room]
+        opening = room_named(rest[0][len("walk to "):], rooms) if rest and rest[0].startswith("walk to ") else None
+        if walked and opening == walked[-1]:
             rest = rest[1:]
         steps += rest
     timings = {name: sum(part.timings.get(name, 0.0) for part in parts) for name in parts[0].timings}

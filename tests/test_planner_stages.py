@@ -516,3 +516,18 @@ def test_settings_come_from_the_caller_then_the_config_then_the_declaration(plan
     assert changed.changed(selectors, selector="score").selector.width == 8
     with pytest.raises(PlanKGError, match="step selector 'generate' has no option 'width'|unknown planner setting"):
         changed.changed(selectors, width=3)
+
+
+def test_a_composite_drops_a_parts_opening_walk_to_the_room_the_plan_is_in():
+    from plan_kg.conditions import parse
+    from plan_kg.planner import joined
+    from plan_kg.state import PlanState
+
+    rooms = ("dining_room", "bedroom", "home_office")
+    condition = parse("Make coffee and wash the dishes and Task: Sleep", rooms)
+    coffee = PlanState("Make coffee", steps=["walk to dining_room", "walk to oven", "switch on oven"])
+    dishes = PlanState("wash the dishes", steps=["walk to dining_room", "walk to sink", "Done"])
+    sleep = PlanState("Sleep", steps=["walk to bedroom", "lie on bed"])
+    # A walk to a thing (the oven) does not leave the dining room; a walk to another room is kept.
+    assert joined("t", condition, [coffee, dishes, sleep], rooms).steps == [
+        "walk to dining_room", "walk to oven", "switch on oven", "walk to sink", "walk to bedroom", "lie on bed"]
