@@ -61,6 +61,21 @@ def test_watch_tv_opens_in_a_room_the_domains_programs_walk_to_and_switches_on_t
     assert {"switch on tv", "switch on television"} & set(plan.steps)
 
 
+
+def test_the_issues_counterfactual_tasks_follow_their_condition(planner):
+    # A place: the plan opens there and watches the tv.
+    bedroom = planner.plan("Watch TV in the bedroom").steps
+    assert bedroom[0] == "walk to bedroom" and {"watch tv", "watch television"} & set(bedroom)
+    # A required step: it is in the plan.
+    assert "sit on couch" in planner.plan("Watch TV (sit on couch)").steps
+    # Two goals: each part is planned, and both are done, with no second walk into the room the plan is in.
+    plan = planner.plan("Make coffee and wash the dishes")
+    coffee, dishes = (part.steps for part in plan.state.parts)
+    assert {"find coffee", "drink coffee", "pour coffee into coffee_maker", "switch on coffee_maker"} & set(coffee)
+    assert {"wash plate", "rinse plate", "put plate on dishwasher", "switch on dishwasher"} & set(dishes)
+    rooms = [step for step in plan.steps if step[len("walk to "):] in plugins.domain("robothow").rooms]
+    assert len(rooms) == len(set(rooms)) and plan.steps[: len(coffee)] == coffee
+
 def test_greedy_plan_is_the_same_whatever_the_seed(planner):
     # As --seed's help says: PLAN decodes greedily, so the seed (sent with each request) changes nothing.
     short = planner.with_settings(max_steps=4)
