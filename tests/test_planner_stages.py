@@ -531,3 +531,24 @@ def test_a_composite_drops_a_parts_opening_walk_to_the_room_the_plan_is_in():
     # A walk to a thing (the oven) does not leave the dining room; a walk to another room is kept.
     assert joined("t", condition, [coffee, dishes, sleep], rooms).steps == [
         "walk to dining_room", "walk to oven", "switch on oven", "walk to sink", "walk to bedroom", "lie on bed"]
+
+
+def test_a_required_step_gets_the_approach_to_its_object_where_nothing_before_reaches_it():
+    from types import SimpleNamespace
+
+    from plan_kg.objects import DomainObjects
+    from plan_kg.stages.consensus import approached
+
+    names = ["wall_clock", "tv", "cup", "plate", "lamp"]
+    steps = [f"{verb} {name}" for verb in ("walk to", "find", "turn to", "grab") for name in names]
+    parts = SimpleNamespace(objects=lambda: DomainObjects(steps, [], None))
+    assert approached(["turn to wall_clock", "grab cup"], "turn to wall_clock", parts, 20) == [
+        "find wall_clock", "turn to wall_clock", "grab cup"]
+    for plan, required in ((["walk to wall_clock", "turn to wall_clock"], "turn to wall_clock"),
+                           (["grab plate", "find cup"], "find cup")):
+        assert approached(plan, required, parts, 20) == plan  # reached before, or an approach itself
+    # Within the step limit: the last step gives way, unless the required step itself would.
+    assert approached(["turn to tv", "grab cup", "grab plate"], "turn to tv", parts, 3) == [
+        "find tv", "turn to tv", "grab cup"]
+    assert approached(["grab cup", "grab plate", "turn to tv"], "turn to tv", parts, 3) == [
+        "grab cup", "grab plate", "turn to tv"]

@@ -2,9 +2,10 @@
 with the highest mean ROUGE-1 F1 against the other candidates and the voters (``plan_kg.consensus``), the
 model's winning a tie; a program that breaks the task's condition, or names none of the task's objects where the
 model's plan names one, may vote but not replace it. Then a required step the plan still lacks goes in, after
-the plan's last step on its object, and so does the task's first goal step (``grounding``) where the plan holds
-none of them: a plan for "Switch on the laptop" switches it on. A plan an executor checked step by step is kept
-as it is.
+the plan's last step on its object; where no step before the required one acts on its object, the approach to it
+goes just before ("find wall_clock" before "turn to wall_clock"). The task's first goal step (``grounding``) goes
+in where the plan holds none of them: a plan for "Switch on the laptop" switches it on. A plan an executor checked
+step by step is kept as it is.
 """
 
 from dataclasses import dataclass
@@ -13,6 +14,7 @@ from plan_kg.consensus import agreement, most_agreed, overlap_f1
 from plan_kg.datasets import Example
 from plan_kg.errors import PlanKGError
 from plan_kg.knowledge import room_named
+from plan_kg.objects import APPROACH
 from plan_kg.options import Options, option
 from plan_kg.selectors import admissible_program
 from plan_kg.state import Consensus, Parts, PlanState
@@ -50,6 +52,8 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         choose(state, settings, parts)
     if state.required and state.required not in state.steps:
         state.steps = with_required(state.steps, state.required, parts, settings.selection.max_steps)
+    if state.required:
+        state.steps = approached(state.steps, state.required, parts, settings.selection.max_steps)
     if s.goal_in_plan and state.goals and not set(state.goals) & set(state.steps):
         state.steps = with_required(state.steps, state.goals[0], parts, settings.selection.max_steps)
     close = [(overlap_f1(state.steps, admissible_program(p, admissible, settings.selection.threshold)), p.task)
@@ -100,6 +104,26 @@ def follows(steps: list[str], state: PlanState, parts: Parts) -> bool:
         if rooms[:1] != [condition.place]:
             return False
     return not state.required or state.required in steps
+
+
+def approached(steps: list[str], required: str, parts: Parts, most: int) -> list[str]:
+    """``steps`` with the approach to the required step's object ("find wall_clock") just before it, where no
+    earlier step acts on that object: "turn to wall_clock" as the first step has nothing to turn to. Within
+    ``most`` steps, the plan's last step giving way."""
+    vocabulary = parts.objects()
+    needed = vocabulary.object_of_step(required)
+    if not needed or required not in steps or vocabulary.verb_of_step(required) in APPROACH:
+        return steps
+    at = steps.index(required)
+    if any(vocabulary.object_of_step(step) == needed for step in steps[:at]):
+        return steps
+    approach = [step for step in vocabulary.steps_for(needed) if vocabulary.verb_of_step(step) in APPROACH]
+    if not approach:
+        return steps
+    placed = [*steps[:at], approach[-1], *steps[at:]]  # "find X" where the domain has it: its programs' way
+    if len(placed) <= most:
+        return placed
+    return placed[:most] if at + 1 < most else steps
 
 
 def with_required(steps: list[str], required: str, parts: Parts, most: int) -> list[str]:
