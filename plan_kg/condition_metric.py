@@ -38,12 +38,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from plan_kg.conditions import Condition, parse, room_named
+from plan_kg.conditions import SAME_STEP, Condition, parse, room_named
 from plan_kg.datasets import Example
 from plan_kg.protocols import Translator
 from plan_kg.translate import AdmissibleSteps
 
-SAME_STEP = 0.9  # free text: a plan step at this cosine or more says the required step
 SAME_TASK = 0.8  # a pool title at this cosine or more names the part's task ("wash the dishes": "Clean dishes")
 NAME_KEYS = 3  # a part's name's nearest admissible steps that count as its key steps
 SPECIFIC_SHARE = 0.15  # a pool step is specific to a task where at most this share of the pool's tasks use it

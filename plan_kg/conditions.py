@@ -50,6 +50,9 @@ ROOM_ALIASES = {
     "washroom": "bathroom",
 }
 PLACE_PREPOSITIONS = ("in", "inside")
+# Free text (WikiHow): a step at this cosine or more to the required step says it; below, it is another step (the
+# references hold the required step at 1.0, the nearest other article's closest step is at most 0.88).
+SAME_STEP = 0.9
 DETERMINERS = ("the", "my", "our", "your", "his", "her", "their", "a")
 # A parenthesis opening with one of these qualifies the title ("(for Kids)"); it names no step.
 QUALIFIER_OPENERS = frozenset({"for", "or", "and", "with", "without", "by", "from", "of", "to", "in", "on", "at",

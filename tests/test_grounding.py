@@ -2,6 +2,8 @@
 goal steps and room, the unseen-task pool, and the conditions a task carries (issue 24), through the stages up to
 the step loop on the shipped starter graph and the packaged translator; the step loop itself is a mock backend's."""
 
+import json
+
 import pytest
 
 from plan_kg import get_planner, plugins
@@ -157,3 +159,16 @@ def test_a_plan_that_holds_no_goal_step_gets_the_first(knowledge_planner):
     short = Planner(DoneAtOnce(), p.translator, p.store, p.domain, p.selectors, p.operators,
                     settings=p.settings.changed(p.selectors, consensus=False, max_steps=1))
     assert short.plan("Switch on the laptop").steps == ["switch on laptop"]  # within max_steps, the goal first
+
+
+@pytest.mark.slow
+def test_a_free_text_domain_keeps_a_required_step_it_lacks_as_the_user_wrote_it(tmp_path):
+    # WikiHow's steps file lacks the last letter of many steps: the nearest step is then another text, and the
+    # plan keeps the user's words; a step the domain has (near verbatim) is taken as the domain writes it.
+    steps = tmp_path / "steps.json"
+    steps.write_text(json.dumps(["land an internship", "move up to a supervisor positio", "create a reel"]))
+    planner = get_planner(seed=0, generation=False, domain=str(steps))
+    lacks = planner.run("How to Be a Visual Effects Artist (Move up to a supervisor position.)", until="grounding")
+    assert lacks.required == "move up to a supervisor position"
+    has = planner.run("How to Be a Visual Effects Artist (Land an internship)", until="grounding")
+    assert has.required == "land an internship"

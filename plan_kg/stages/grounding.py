@@ -11,12 +11,14 @@
 - **The room** (with ``domain_hints``): the domain room the task's objects stand in, by the domain's scenes;
   the retrieved programs' opening walk goes there, where they open with one.
 - **The condition** (``plan_kg.conditions``), with or without the graph: the task's own place is its room, and its
-  required step, translated, is a goal step, with the approach to its object among the candidates.
+  required step, translated, is a goal step, with the approach to its object among the candidates. A free-text
+  domain that has no step near verbatim keeps the step as the user wrote it.
 """
 
 from dataclasses import dataclass
 
 from plan_kg import parsing
+from plan_kg.conditions import SAME_STEP, Condition
 from plan_kg.domains import room_index
 from plan_kg.errors import PlanKGError
 from plan_kg.objects import APPROACH, VERB_FLOOR
@@ -59,11 +61,21 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     if condition is not None and condition.place:  # the task's own place wins over where its objects are
         state.room = condition.place
     if condition is not None and condition.required:  # a goal step, with the approach to its object
-        state.required = admissible.match([condition.required])[0].step
+        match = admissible.match([condition.required])[0]
+        # A free-text domain may not have the step at all (WikiHow's steps file lacks the last letter of 1,178 of
+        # its 13,873 steps): its nearest step is then another one, and the plan keeps the user's own words.
+        state.required = match.step if vocabulary.usable or match.score >= SAME_STEP else required_text(condition)
         state.goals = [state.required, *(goal for goal in state.goals if goal != state.required)]
         needed = vocabulary.object_of_step(state.required)
         approach = vocabulary.steps_for(needed)[: len(APPROACH)] if needed else []
         state.object_steps = list(dict.fromkeys([*approach, *state.object_steps]))
+
+
+def required_text(condition: Condition) -> str:
+    """The required step as the user wrote it, in the form of a free-text domain's steps (lower case, no final
+    stop)."""
+    assert condition.required
+    return " ".join(condition.required.lower().split()).rstrip(".!")
 
 
 def task_objects(state: PlanState, parts: Parts, most: int, floor: float) -> list[str]:
