@@ -76,6 +76,7 @@ def test_the_issues_counterfactual_tasks_follow_their_condition(planner):
     rooms = [step for step in plan.steps if step[len("walk to "):] in plugins.domain("robothow").rooms]
     assert len(rooms) == len(set(rooms)) and plan.steps[: len(coffee)] == coffee
 
+
 def test_greedy_plan_is_the_same_whatever_the_seed(planner):
     # As --seed's help says: PLAN decodes greedily, so the seed (sent with each request) changes nothing.
     short = planner.with_settings(max_steps=4)
