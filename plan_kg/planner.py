@@ -159,12 +159,16 @@ def joined(task: str, condition: Condition, parts: list[PlanState], rooms: tuple
     steps: list[str] = []
     for part in parts:
         rest = [step for step in part.steps if step.lower() != "done"]
-        walked = [room for step in steps if step.startswith("walk to ")
-                  for room in [room_named(step[len("walk to "):], rooms)] if room]
-        opening = room_named(rest[0][len("walk to "):], rooms) if rest and rest[0].startswith("walk to ") else None
+        walked = [room for step in steps if (room := room_walked_to(step, rooms))]
+        opening = room_walked_to(rest[0], rooms) if rest else None
         if walked and opening == walked[-1]:
             rest = rest[1:]
         steps += rest
     timings = {name: sum(part.timings.get(name, 0.0) for part in parts) for name in parts[0].timings}
     notes = list(dict.fromkeys(note for part in parts for note in part.notes))
     return PlanState(task, condition=condition, parts=parts, steps=steps, notes=notes, timings=timings)
+
+
+def room_walked_to(step: str, rooms: tuple[str, ...]) -> str | None:
+    """The room of ``rooms`` that a "walk to ..." step goes to, if it goes to one."""
+    return room_named(step[len("walk to "):], rooms) if step.startswith("walk to ") else None
