@@ -61,7 +61,6 @@ def test_watch_tv_opens_in_a_room_the_domains_programs_walk_to_and_switches_on_t
     assert {"switch on tv", "switch on television"} & set(plan.steps)
 
 
-
 def test_the_issues_counterfactual_tasks_follow_their_condition(planner):
     # A place: the plan opens there and watches the tv.
     bedroom = planner.plan("Watch TV in the bedroom").steps
