@@ -115,8 +115,9 @@ class Planner:
     def plan(self, task: str, *, programs: list[Example] | None = None, voters: list[Example] | None = None,
              exemplar: str | None = None, accept: Accept | None = None, environment=None,
              retriever: Retriever | None = None, observe: Callable[[str, PlanState], None] | None = None) -> Plan:
-        """Plan ``task``. ``retriever(text, k, by)`` gives the programs of the pool tasks nearest a text (default:
-        the domain's pool; evaluation's leaves the task under test out); ``programs`` (most similar last) and the
+        """Plan ``task``. ``retriever(text, k, by, pick, about, weight)`` gives the programs of the pool tasks nearest
+        a text, with the graph's words ``about`` it at ``weight`` (default: the domain's pool; evaluation's leaves the
+        task under test out); ``programs`` (most similar last) and the
         consensus's ``voters`` fix them instead; ``exemplar`` (a program in the prompt format) replaces the
         exemplar text made from them (the paper preset: the domain's one-shot example). ``accept(step, steps)``
         may refuse a step (an executor): the selector's next candidate is taken. With ``execute``, a step must

@@ -11,6 +11,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
+import numpy as np
+
 from plan_kg.consensus import agreement, most_agreed, overlap_f1
 from plan_kg.datasets import Example, format_program, parse_program
 from plan_kg.errors import PlanKGError
@@ -49,17 +51,23 @@ class Pool(Generic[E]):
         self._medoids: dict[str, E] = {}
 
     def nearest(self, example: Example, k: int = 1, exclude_own: bool = True, by: str = "task",
-                pick: str = "first") -> list[E]:
+                pick: str = "first", about: str = "", weight: float = 0.0) -> list[E]:
         """The program of each of the ``k`` tasks most similar to ``example.task``: never its own (nor those it
         was made from) unless ``exclude_own`` is off, as for a user's task. ``by`` "task" compares the task with
-        the pool's task names, "program" with each task's program text (name and steps)."""
+        the pool's task names, "program" with each task's program text (name and steps). ``about`` (the graph's
+        words for the task) joins the query with ``weight`` beside the task's name; what is kept out stays
+        decided by the name alone."""
         if not self.tasks or k < 1:
             return []
         excluded = {same_task(task) for task in example.source_tasks} if exclude_own else set()
-        query = self.translator.embed([example.task])[0]
+        name = self.translator.embed([example.task])[0]
         if exclude_own and self.unseen is not None:
-            close = self.embedded("task") @ query >= self.unseen
+            close = self.embedded("task") @ name >= self.unseen
             excluded |= {same_task(task) for task, near in zip(self.tasks, close, strict=True) if near}
+        query = name
+        if about and weight:
+            query = name + weight * self.translator.embed([about])[0]
+            query = query / np.linalg.norm(query)
         scores = self.embedded(by) @ query
         found: list[E] = []
         for i in scores.argsort()[::-1]:

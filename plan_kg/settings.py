@@ -43,6 +43,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-goal-steps": {"goal_steps": False},
     "no-object-consensus": {"keep_objects": False},
     "no-goal-in-plan": {"goal_in_plan": False},
+    "name-retrieval": {"graph_query": 0.0},
     "no-repair": {"repair": False},
     "medoid": {"representative": "medoid"},  # not an ablation: the other program of each task, measured
 }

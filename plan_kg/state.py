@@ -25,9 +25,10 @@ if TYPE_CHECKING:
     from plan_kg.steps import StepLoopResult
 
 Accept = Callable[[str, list[str]], bool]  # may refuse a step (an executor): the selector's next one is taken
-# ``retriever(text, k, by, pick)``: the programs of the k pool tasks most similar to ``text``, most similar last
-# (evaluation's leaves the task under test out); ``by`` and ``pick`` as ``plan_kg.retrieval.Pool.nearest`` takes.
-Retriever = Callable[[str, int, str, str], list[Example]]
+# ``retriever(text, k, by, pick, about, weight)``: the programs of the k pool tasks most similar to ``text`` (and the
+# graph's words ``about`` it, at ``weight``), most similar last (evaluation's leaves the task under test out); the
+# arguments as ``plan_kg.retrieval.Pool.nearest`` takes them.
+Retriever = Callable[[str, int, str, str, str, float], list[Example]]
 
 
 @dataclass
@@ -49,6 +50,7 @@ class PlanState:
     # Given by the caller, or filled by the stages: evaluation passes the pool without the task under test.
     programs: list[Example] | None = None  # exemplar_retrieval: the retrieved programs, most similar last
     voters: list[Example] | None = None  # exemplar_retrieval: the consensus's voters (not in the prompt)
+    about: str = ""  # exemplar_retrieval: the graph's words for the task, in the retrieval query beside its name
     exemplar: str | None = None  # exemplar_retrieval: the exemplar text of the prompt
     accept: Accept | None = None  # execution: the caller's check of a step, and the simulator's
     environment: Any = None  # execution: a plan_kg.execution.Environment (default: the bare scene)
@@ -106,6 +108,7 @@ class PlanState:
             "room": self.room,
             "room_votes": self.room_votes,
             "exemplars": [program.task for program in self.programs or []],
+            "about": self.about,
             "steps": written.trace() if written else [],
             "stop_reason": written.stop_reason if written else None,
             "consensus": asdict(self.consensus) if self.consensus else None,

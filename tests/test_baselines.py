@@ -46,6 +46,18 @@ def test_nearest_by_program_text_finds_a_task_named_otherwise():
         pool.nearest(task, by="steps")
 
 
+def test_the_graphs_words_steer_retrieval_but_not_what_is_kept_out():
+    """"Press a shirt" is nearer "Fold the laundry" by name; with the graph's word for it (iron), ironing."""
+    programs = [Example("a", "Fold the laundry", ["Grab clothes shirt"]), Example("b", "Use the iron", ["Find iron"]),
+                Example("c", "Press a shirt", ["Find iron"])]
+    pool = Pool(programs, plugins.translator())
+    task = Example("t", "Press a shirt", [])
+    assert pool.nearest(task)[0].task == "Fold the laundry"
+    assert pool.nearest(task, about="iron", weight=1.0)[0].task == "Use the iron"
+    assert "Press a shirt" not in [p.task for p in pool.nearest(task, k=3, about="iron", weight=1.0)]
+    assert pool.nearest(task, about="iron", weight=0.0)[0].task == "Fold the laundry"
+
+
 def test_second_human_differs_from_the_reference(pool):
     assert pool.second_human(Example("t", "Watch TV", PROGRAMS[0].steps)) == PROGRAMS[1].steps
     assert pool.second_human(Example("t", "Wash dishes", PROGRAMS[3].steps)) is None

@@ -84,6 +84,16 @@ def test_without_the_graph_no_objects_no_goals_but_the_condition_holds(knowledge
     assert state.entities[0] == "watch tv"  # retrieval and knowledge read the task without its condition
 
 
+@pytest.mark.slow
+def test_the_graphs_words_choose_the_retrieved_programs(knowledge_planner):
+    state = knowledge_planner.run("Iron a shirt", until="exemplar_retrieval")
+    assert state.about.startswith("iron shirt")  # the task's objects, then its best edges' tails
+    by_name = knowledge_planner.with_settings(graph_query=0.0).run("Iron a shirt", until="exemplar_retrieval")
+    assert by_name.about == "" and [p.task for p in by_name.programs] != [p.task for p in state.programs]
+    bare = knowledge_planner.with_settings(knowledge=False).run("Iron a shirt", until="exemplar_retrieval")
+    assert bare.about == "" and [p.task for p in bare.programs] == [p.task for p in by_name.programs]
+
+
 def test_the_unseen_pool_keeps_close_names_and_copies_out(tmp_path):
     translator = plugins.translator()
     programs = [Example("a", "Sit", ["Walk to chair", "Sit on chair"]),
