@@ -8,6 +8,7 @@ import pytest
 
 from plan_kg import get_planner, plugins
 from plan_kg.datasets import Example
+from plan_kg.domains import Domain
 from plan_kg.objects import DomainObjects
 from plan_kg.retrieval import Pool, near_copy, same_task
 
@@ -182,3 +183,13 @@ def test_a_free_text_domain_keeps_a_required_step_it_lacks_as_the_user_wrote_it(
     assert lacks.required == "move up to a supervisor position"
     has = planner.run("How to Be a Visual Effects Artist (Land an internship)", until="grounding")
     assert has.required == "land an internship"
+
+
+def test_a_free_text_domain_retrieves_by_the_task_name_alone():
+    # WikiHow's sentences share words with the edges' tails more than a task: there the name alone is the query.
+    steps = ("buy some paint", "clean your brushes", "hang your sketches")
+    programs = (Example("a", "How to Paint a Wall", ["Buy some paint"]),
+                Example("b", "How to Organize a Studio", ["Hang your sketches"]))
+    planner = get_planner(seed=0, generation=False, domain=Domain("articles", steps, programs=programs))
+    state = planner.run("How to Be an Organized Artist", until="exemplar_retrieval")
+    assert state.edges and state.about == "" and [p.task for p in state.programs]  # edges, but not in the query

@@ -1,10 +1,10 @@
 """Stage ``exemplar_retrieval``: the programs of the ``retrieve`` tasks of the domain's pool most similar to the
 task are the prompt's exemplars, most similar last (``plan_kg.retrieval``); with ``retrieve = 0``, the domain's
-hand-written exemplar. The query is the task's name and, with ``graph_query``, the graph's words for it (its
-objects, its best edges' tails: "iron shirt; press clothe"), so that the graph chooses which programs the plan
-learns from; what evaluation keeps out stays decided by the name. The consensus's voters (the programs nearest by
-their text, those in the prompt left out) are retrieved here too. Evaluation passes both, from the pool without
-the task under test.
+hand-written exemplar. The query is the task's name and, with ``graph_query`` in a domain whose steps name
+objects, the graph's words for it (its objects, its best edges' tails: "iron shirt; press clothe"), so that the
+graph chooses which programs the plan learns from; what evaluation keeps out stays decided by the name. The
+consensus's voters (the programs nearest by their text, those in the prompt left out) are retrieved here too.
+Evaluation passes both, from the pool without the task under test.
 
 Where the task's objects stand in one room, the programs' opening walk goes to that room; where the task names a
 place, every program opens with the walk there.
@@ -85,7 +85,9 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     task = state.base  # a task's condition is not what its neighbours are about
     retrieve = state.retriever or (lambda *query: nearest(parts, *query))
     if state.programs is None:
-        state.about = graph_words(state) if s.graph_query else ""
+        # Only where the domain's steps name objects: WikiHow's sentences share a word with the edges' tails
+        # ("create art") more than a task (its first 100 tasks: ROUGE-1 0.198 with them, 0.205 without).
+        state.about = graph_words(state) if s.graph_query and parts.objects().usable else ""
         state.programs = (retrieve(task, s.retrieve, s.retrieve_by, s.representative, state.about, s.graph_query)
                           if s.retrieve else [])
     if state.voters is None:
