@@ -86,6 +86,17 @@ def test_without_the_graph_no_objects_no_goals_but_the_condition_holds(knowledge
 
 
 @pytest.mark.slow
+def test_a_location_hint_walks_only_where_the_domains_programs_walk(knowledge_planner):
+    # RobotHow's steps name a kitchen, but none of its programs walks there: its kitchen is the dining room.
+    assert "kitchen" in knowledge_planner.domain.rooms and "kitchen" not in knowledge_planner.domain.walked_rooms
+    for task in ("Look in refrigerator", "Chop vegetables", "Watch TV"):
+        state = knowledge_planner.run(task, until="knowledge_translation")
+        assert not [hint for hint in state.hints if hint in ("walk to kitchen", "walk to living_room")], state.hints
+    wider = knowledge_planner.with_settings(domain_hints=False).run("Look in refrigerator", until="adaption")
+    assert any(a.edge.relation == "AtLocation" and "kitchen" in a.edge.tail for a in wider.edges)
+
+
+@pytest.mark.slow
 def test_the_graphs_words_choose_the_retrieved_programs(knowledge_planner):
     state = knowledge_planner.run("Iron a shirt", until="exemplar_retrieval")
     assert state.about.startswith("iron shirt")  # the task's objects, then its best edges' tails

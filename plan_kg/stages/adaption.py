@@ -3,7 +3,8 @@
 below the edge threshold are dropped, and the best ``top_k`` edges are kept, covering at most
 ``concept_ratio`` x (words in the task) concepts. Without adaption, edges are ranked by stored weight alone.
 
-With the domain's knowledge (``domain_hints``), only edges the domain can act on are kept.
+With the domain's knowledge (``domain_hints``), only edges the domain can act on are kept: a location among the rooms
+its programs walk to, a procedural tail that reads as an action.
 """
 
 from dataclasses import dataclass
@@ -35,7 +36,8 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         ranked = adapt(state.base, state.subgraph, parts.translator, s.cosine_threshold, s.edge_threshold)
     else:
         ranked = by_weight(state.subgraph)
-    rooms = parts.domain.rooms if s.domain_hints else ()
+    # A location hint walks only where the domain's programs walk: RobotHow names a kitchen but never walks to it.
+    rooms = (parts.domain.walked_rooms or parts.domain.rooms) if s.domain_hints else ()
     if s.domain_hints:
         ranked = [a for a in ranked if actionable(a.edge, rooms)]
     state.edges = select(ranked, s.top_k, concept_budget(state.base, s.concept_ratio))
