@@ -11,8 +11,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
-import numpy as np
-
 from plan_kg.consensus import agreement, most_agreed, overlap_f1
 from plan_kg.datasets import Example, format_program, parse_program
 from plan_kg.errors import PlanKGError
@@ -64,10 +62,8 @@ class Pool(Generic[E]):
         if exclude_own and self.unseen is not None:
             close = self.embedded("task") @ name >= self.unseen
             excluded |= {same_task(task) for task, near in zip(self.tasks, close, strict=True) if near}
-        query = name
-        if about and weight:
-            query = name + weight * self.translator.embed([about])[0]
-            query = query / np.linalg.norm(query)
+        # The sum need not be normalised: only the order of the scores is read.
+        query = name + weight * self.translator.embed([about])[0] if about and weight else name
         scores = self.embedded(by) @ query
         found: list[E] = []
         for i in scores.argsort()[::-1]:
