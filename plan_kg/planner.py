@@ -117,9 +117,9 @@ class Planner:
              retriever: Retriever | None = None, observe: Callable[[str, PlanState], None] | None = None) -> Plan:
         """Plan ``task``. ``retriever(text, k, by, pick, about, weight)`` gives the programs of the pool tasks nearest
         a text, with the graph's words ``about`` it at ``weight`` (default: the domain's pool; evaluation's leaves the
-        task under test out); ``programs`` (most similar last) and the
-        consensus's ``voters`` fix them instead; ``exemplar`` (a program in the prompt format) replaces the
-        exemplar text made from them (the paper preset: the domain's one-shot example). ``accept(step, steps)``
+        task under test out); ``programs`` (most similar last) and the consensus's ``voters`` fix them instead;
+        ``exemplar`` (a program in the prompt format) replaces the exemplar text made from them (the paper preset:
+        the domain's one-shot example). ``accept(step, steps)``
         may refuse a step (an executor): the selector's next candidate is taken. With ``execute``, a step must
         also run in ``environment`` (a ``plan_kg.execution.Environment``; default the bare scene).
         ``observe(event, state)`` is told after each stage (its name) and each step ("step"). A composite goal
