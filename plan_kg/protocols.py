@@ -92,6 +92,8 @@ class StepContext:
     seed: int | None = 0
     objects: list[str] = field(default_factory=list)  # the steps of the task's objects (plan_kg.stages.grounding)
     goals: list[str] = field(default_factory=list)  # the steps that achieve the task
+    first: dict[str, list[str]] = field(default_factory=dict)  # step -> the steps the graph puts before it
+    last: list[str] = field(default_factory=list)  # the steps the graph says end the task
     memo: dict = field(default_factory=dict)  # a selector's per-plan state (its shortlist)
 
 

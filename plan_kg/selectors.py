@@ -184,8 +184,11 @@ class ScoreSelector:
             repeat = -self.repeat_penalty * steps.count(step)
             if i in scored:
                 mean = sum(scored[i]) / len(scored[i])
-                # The prior for the graph's steps holds until the plan has them: it must not pull one back in a loop.
-                bonus = self.bonus.get(source, 0.0) if step not in steps else 0.0
+                # The prior for the graph's steps holds until the plan has them (it must not pull one back in a
+                # loop), from when the plan has the steps the graph puts before them, and for a last step at the end.
+                ready = (step not in steps and all(before in steps for before in context.first.get(step, ()))
+                         and (step not in context.last or target is None or len(steps) + 1 >= target))
+                bonus = self.bonus.get(source, 0.0) if ready else 0.0
                 parts = {"source": source, "logprob": mean, "repeat": repeat}
                 ranked.append(Scored(step, mean + repeat + bonus, {**parts, "bonus": bonus} if bonus else parts))
             else:  # not scored in full: after those that were, by their first word

@@ -20,7 +20,7 @@ STAGE_SETTINGS: dict[str, type[Options]] = {name: module.Settings for name, modu
 
 # The paper's PLAN as this project first implemented it (the README's earlier tables).
 PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {"selector": "generate", "retrieve": 0, "domain_hints": False, "skip_loops": False,
+    "paper": {"selector": "generate", "retrieve": 0, "domain_hints": False, "skip_loops": False, "skip_undo": False,
               "stop_on_repeat": False, "consensus": False, "voters": 0},
 }
 # The ablations: settings changed from PLAN's (``evaluate --ablation NAME`` runs the planner plan-NAME).
@@ -35,6 +35,8 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "hints-in-prompt": {"hints_in_prompt": True},
     "no-domain-knowledge": {"domain_hints": False, "hint_bonus": 0.0},
     "no-skip-loops": {"skip_loops": False},
+    "no-skip-undo": {"skip_undo": False},
+    "no-hint-order": {"hint_order": False},
     "no-stop-on-repeat": {"stop_on_repeat": False},
     "no-consensus": {"consensus": False},
     "no-voters": {"voters": 0},

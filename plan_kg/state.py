@@ -67,6 +67,8 @@ class PlanState:
     procedural: list[str] = field(default_factory=list)  # knowledge_translation: P_G
     skipped_relations: dict[str, int] = field(default_factory=dict)  # knowledge_translation: edges with no operator
     hints: list[str] = field(default_factory=list)  # knowledge_translation: P^_G, the admissible hints
+    first: dict[str, list[str]] = field(default_factory=dict)  # knowledge_translation: step -> the steps before it
+    last: list[str] = field(default_factory=list)  # knowledge_translation: the steps that end the task
     objects: list[str] = field(default_factory=list)  # grounding: the task's objects, as the domain names them
     object_steps: list[str] = field(default_factory=list)  # grounding: their steps, candidates every step
     goals: list[str] = field(default_factory=list)  # grounding: the steps that achieve the task
@@ -101,6 +103,8 @@ class PlanState:
             "skipped_relations": self.skipped_relations,
             "procedural_prompt": self.procedural,
             "admissible_prompt": self.hints,
+            "first": self.first,
+            "last": self.last,
             "objects": self.objects,
             "object_steps": self.object_steps,
             "goals": self.goals,

@@ -8,8 +8,10 @@ the domain's final step ("Done") is chosen, or when the plan starts to go round 
 would repeat the last block of steps (A, B, A, B; the repeat is dropped), or come a third time. A greedy
 model that has gone round once goes round until ``max_steps``. With ``skip_loops`` (the planner's default) a
 step that would go round gives way to the next ranked one instead, and the plan stops on a loop only when
-every ranked step would go round. In a domain whose programs name each step once (``distinct``: WikiHow), a
-step already in the plan ends it.
+every ranked step would go round. With ``skip_undo`` a step that undoes the one just taken (``undoes``: "switch
+off tv" right after "switch on tv") or a goal step of the task ("take off shoes" for "Put on my shoes") gives way
+to the next ranked one too. In a domain whose programs name each step
+once (``distinct``: WikiHow), a step already in the plan ends it.
 """
 
 import time
@@ -22,6 +24,10 @@ from plan_kg.selectors import GenerateSelector, StepContext, build_prompt
 __all__ = ["StepLoopResult", "StepRecord", "build_prompt", "repeated_block", "write_plan"]
 
 SHORTLIST_SHOWN = 8  # candidates kept in each step's trace
+# Actions and the actions that undo them, on the same object, as RobotHow names them. One undone at once leaves the
+# plan where it was: a step of the plan that does nothing.
+REVERSES = (("switch on", "switch off"), ("open", "close"), ("plug in", "plug out"), ("put on", "take off"),
+            ("grab", "put back"))
 
 
 def repeated_block(steps: list[str]) -> int:
@@ -36,6 +42,15 @@ def goes_round(steps: list[str], step: str) -> bool:
     """Whether ``step`` after ``steps`` goes round: it repeats the last block of steps, or comes a third time
     (going round a longer loop)."""
     return bool(repeated_block(steps + [step])) or steps.count(step) >= 2
+
+
+def undoes(previous: str, step: str) -> bool:
+    """Whether ``step`` reverses ``previous`` on the same object ("switch off tv" after "switch on tv")."""
+    for action, reverse in REVERSES:
+        for done, undo in ((action, reverse), (reverse, action)):
+            if previous.startswith(done + " ") and step == undo + previous[len(done):]:
+                return True
+    return False
 
 
 def repair(step: str, steps: list[str], accept: Callable, repairs: Callable, depth: int = 2) -> str | None:
@@ -89,9 +104,12 @@ def write_plan(
     done: str = "Done",
     accept: Callable[[str, list[str]], bool] | None = None,
     skip_loops: bool = False,
+    skip_undo: bool = False,
     distinct: bool = False,
     object_steps: list[str] | None = None,
     goals: list[str] | None = None,
+    first: dict[str, list[str]] | None = None,
+    last: list[str] | None = None,
     opening: list[str] | None = None,
     repairs: Callable[[str], list[str]] | None = None,
     on_step: Callable[[StepLoopResult], None] | None = None,
@@ -100,17 +118,19 @@ def write_plan(
 
     ``selector`` defaults to the paper's (generate and translate). ``accept(step, steps)`` may refuse a
     ranked step (an executor that cannot carry it out); the next one is taken, and the plan stops when the
-    selector's whole ranking is refused. ``skip_loops``: a ranked step that would go round is passed over.
-    ``distinct``: the chosen step, if already in the plan, ends it. ``object_steps`` and ``goals`` (the grounded
-    knowledge) are the selector's to use. The plan starts with the ``opening`` steps (a place the task names),
-    each that ``accept`` takes. Where ``accept`` refuses the best step, ``repairs(step)`` may name what its failed
-    precondition asks for first (stand up, find its object, open it, turn to it): the first of those that
-    ``accept`` takes is this turn's step (the next turn may then take the refused one); if none is taken, the next
-    ranked step is. ``on_step(written)`` is told of each step taken.
+    selector's whole ranking is refused. ``skip_loops``: a ranked step that would go round is passed over;
+    ``skip_undo``: so is one that undoes the step before it or one of ``goals``. ``distinct``: the chosen step, if
+    already in the plan, ends it. ``object_steps``, ``goals``, ``first`` and ``last`` (the grounded knowledge, the
+    steps the graph puts before a step, and those it ends with) are the selector's to use. The plan starts with the
+    ``opening`` steps (a place the task names), each that ``accept`` takes. Where ``accept`` refuses the best step,
+    ``repairs(step)`` may name what its failed precondition asks for first (stand up, find its object, open it, turn
+    to it): the first of those that ``accept`` takes is this turn's step (the next turn may then take the refused
+    one); if none is taken, the next ranked step is. ``on_step(written)`` is told of each step taken.
     """
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed,
-                          list(object_steps or []), list(goals or []))
+                          list(object_steps or []), list(goals or []), dict(first or {}),
+                          list(last or []))
     written = StepLoopResult()
     for step in opening or []:
         if accept is None or accept(step, written.steps):
@@ -128,13 +148,16 @@ def write_plan(
             written.stop_reason = choice.stop or "empty"
             break
         ranked = choice.ranked
+        if skip_undo:  # a step that undoes the last one, or what the task is for, gives way to the next candidate
+            undone = written.steps[-1:] + context.goals
+            ranked = [c for c in ranked if not any(undoes(step, c.step) for step in undone)] or ranked
         if skip_loops:  # a step that would go round gives way to the next candidate
             ranked = [c for c in ranked if not goes_round(written.steps, c.step)]
             if not ranked:
                 written.stop_reason = "repeat"
                 break
-            best = ranked[0]
-            record.step, record.score = best.step, best.score
+        best = ranked[0]
+        record.step, record.score = best.step, best.score
         if accept is not None:
             best = ranked[0] if accept(ranked[0].step, written.steps) else None
             fix = repair(ranked[0].step, written.steps, accept, repairs) if best is None and repairs else None

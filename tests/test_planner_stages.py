@@ -16,6 +16,7 @@ from plan_kg.generation import Candidate
 from plan_kg.kg.edges import Edge
 from plan_kg.knowledge import (
     HOUSEHOLD_RELATIONS,
+    AdaptedEdge,
     actionable,
     adapt,
     by_weight,
@@ -23,8 +24,10 @@ from plan_kg.knowledge import (
     room_named,
     select,
 )
+from plan_kg.protocols import Choice, Scored
 from plan_kg.stages.exemplar_retrieval import opening_in
-from plan_kg.steps import build_prompt, goes_round, repeated_block, write_plan
+from plan_kg.stages.knowledge_translation import step_order
+from plan_kg.steps import build_prompt, goes_round, repeated_block, undoes, write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import AdmissibleSteps
 
@@ -223,6 +226,47 @@ def test_skip_loops_passes_over_a_step_that_would_go_round(admissible):
     assert skipped.steps[0] == "find television" and len(skipped.steps) >= 2
     assert all(a != b for a, b in zip(skipped.steps, skipped.steps[1:], strict=False))  # none twice in a row
     assert skipped.stop_reason == "done"
+
+
+class Ranks:
+    """A mock selector: a fixed ranking for each step, to test the loop's rules exactly."""
+
+    def __init__(self, rankings):
+        self.rankings = rankings
+
+    def choose(self, context, steps):
+        ranking = self.rankings[len(steps)] if len(steps) < len(self.rankings) else [context.done]
+        return Choice([Scored(step, -float(rank), {}) for rank, step in enumerate(ranking)])
+
+
+def test_skip_undo_passes_over_a_step_that_undoes_the_last_one():
+    assert undoes("switch on tv", "switch off tv") and undoes("close fridge", "open fridge")
+    assert undoes("grab cup", "put back cup") and undoes("put on shoes", "take off shoes")
+    assert not undoes("switch on tv", "switch off lamp") and not undoes("open fridge", "close fridge_door")
+    rankings = [["switch on tv"], ["switch off tv", "watch tv"], ["switch off tv"]]
+    kept = write_plan("Watch TV", None, None, [], selector=Ranks(rankings), skip_undo=True)
+    assert kept.steps == ["switch on tv", "watch tv", "switch off tv"]  # off after watching: not an undo
+    assert kept.records[1].step == "watch tv"
+    undone = write_plan("Watch TV", None, None, [], selector=Ranks(rankings))
+    assert undone.steps[:2] == ["switch on tv", "switch off tv"]
+    # Where every ranked step undoes the last, the best is still taken: the rule passes over, it never stops a plan.
+    only = write_plan("Watch TV", None, None, [], selector=Ranks(rankings[:1] + rankings[2:]), skip_undo=True)
+    assert only.steps[:2] == ["switch on tv", "switch off tv"]
+    # Nor a goal step of the task, anywhere in the plan.
+    shoes = [["find shoes"], ["take off shoes", "grab shoes"], ["put on shoes"]]
+    kept = write_plan("Put on my shoes", None, None, [], selector=Ranks(shoes), skip_undo=True, goals=["put on shoes"])
+    assert kept.steps == ["find shoes", "grab shoes", "put on shoes"]
+
+
+def test_the_graphs_first_and_last_steps_as_admissible_steps(translator):
+    admissible = AdmissibleSteps(["switch on tv", "switch off tv", "watch tv", "find remote_control", "Done"],
+                                 translator)
+    edges = [edge("watch tv", "HasPrerequisite", "switch tv on"), edge("watch tv", "HasLastSubevent", "turn tv off"),
+             edge("watch tv", "HasFirstSubevent", "find remote"), edge("watch tv", "UsedFor", "relax"),
+             edge("watch tv", "HasPrerequisite", "quantum chromodynamics")]
+    first, last = step_order([AdaptedEdge(e, None, 1.0) for e in edges], admissible, 0.7)
+    assert first == {"watch tv": ["switch on tv", "find remote_control"]}
+    assert last == ["switch off tv"]
 
 
 def test_distinct_ends_a_plan_at_a_step_it_already_has(admissible):

@@ -71,6 +71,23 @@ def test_score_selector_ranks_the_shortlist_and_penalises_repeats(backend, admis
     assert selector.choose(context, ["a", "b", "c", "d"]).stop == "length"
 
 
+def test_a_hints_prior_waits_for_the_steps_the_graph_puts_before_it_and_a_last_step_for_the_end(backend,
+                                                                                                 admissible):
+    # One program of 3 steps: the length stop is at 3. The hints are no program's steps, so they carry the prior.
+    context = StepContext("Watch TV", backend, admissible, ["sit on sofa", "grab remote_control", "walk to kitchen"],
+                          programs_prompt(PROGRAMS[:1]), PROGRAMS[:1],
+                          first={"sit on sofa": ["grab remote_control"]}, last=["walk to kitchen"])
+    selector = ScoreSelector()
+
+    def bonus(steps):
+        ranked = {c.step: c.parts.get("bonus", 0.0) for c in selector.choose(context, steps).ranked}
+        return ranked["sit on sofa"], ranked["grab remote_control"], ranked["walk to kitchen"]
+
+    assert bonus([]) == (0.0, 1.0, 0.0)
+    assert bonus(["grab remote_control"]) == (1.0, 0.0, 0.0)
+    assert bonus(["grab remote_control", "find television"]) == (1.0, 0.0, 1.0)  # the next step is the last
+
+
 def test_write_plan_takes_the_next_candidate_an_executor_accepts(backend, admissible):
     written = write_plan("Watch TV", backend, admissible, [], exemplar=programs_prompt(PROGRAMS), programs=PROGRAMS,
                          selector=ScoreSelector(), accept=lambda step, steps: not step.startswith("walk"))

@@ -22,6 +22,8 @@ class Settings(Options):
                               "it is left out, and the generate selector stops below it.")
     skip_loops: bool = option(True, "A step that would go round a loop gives way to the next candidate.",
                               experiment=True)
+    skip_undo: bool = option(True, "A step that undoes the one before it (switch off what was just switched on) or a "
+                             "goal step of the task gives way to the next candidate.", experiment=True)
     stop_on_repeat: bool = option(True, "In a domain of distinct steps (WikiHow), a step already in the plan "
                                   "ends it.", experiment=True)
     repair: bool = option(True, "With --execute, a step the simulator refuses for a precondition first gets the step "
@@ -57,9 +59,12 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         done=parts.domain.done,
         accept=state.accept,
         skip_loops=s.skip_loops,
+        skip_undo=s.skip_undo,
         distinct=s.stop_on_repeat and parts.domain.distinct_steps,
         object_steps=state.object_steps,
         goals=state.goals,
+        first=state.first,
+        last=state.last,
         opening=[f"walk to {place}"] if place else None,
         repairs=repairs(state, parts) if state.checker is not None and s.repair else None,
         on_step=on_step,
