@@ -1,11 +1,11 @@
 """Stage ``consensus``: of the model's plan and the retrieved programs (as admissible steps), the plan is the one
 with the highest mean ROUGE-1 F1 against the other candidates and the voters (``plan_kg.consensus``), the
-model's winning a tie; a program that breaks the task's condition, or names none of the task's objects where the
-model's plan names one, may vote but not replace it. Then a required step the plan still lacks goes in, after
-the plan's last step on its object; where no step before the required one acts on its object, the approach to it
-goes just before ("find wall_clock" before "turn to wall_clock"). The task's first goal step (``grounding``) goes
-in where the plan holds none of them: a plan for "Switch on the laptop" switches it on. A plan an executor checked
-step by step is kept as it is.
+model's winning a tie; a program that breaks the task's condition (or, with ``keep_objects``, names none of the
+task's objects where the model's plan names one) may vote but not replace it. Then a required step the plan
+still lacks goes in, after the plan's last step on its object; where no step before the required one acts on its
+object, the approach to it goes just before ("find wall_clock" before "turn to wall_clock"). The task's first
+goal step (``grounding``) goes in where the plan holds none of them: a plan for "Switch on the laptop" switches it
+on. A plan an executor checked step by step is kept as it is.
 """
 
 from dataclasses import dataclass
@@ -28,8 +28,8 @@ class Settings(Options):
                              "most with the rest.", experiment=True)
     voters: int = option(5, "Programs nearest the task by their text that vote in the consensus (those not in "
                          "the prompt).")
-    keep_objects: bool = option(True, "A retrieved program that names none of the task's objects cannot replace a "
-                                "plan that names one.", experiment=True)
+    keep_objects: bool = option(False, "A retrieved program that names none of the task's objects cannot replace a "
+                                "plan that names one (measured, not kept: docs/results.md).", experiment=True)
     goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
                                 "last step on that object.", experiment=True)
 
