@@ -197,3 +197,20 @@ def test_consensus_puts_the_most_typical_program_in_place_of_a_plan_that_agrees_
     assert consensus.voters == [task for task in voters if task not in {"Turn on TV", "Watch movie"}]
     assert consensus.voters and shared.state.consensus.voters == []
     assert plan.steps[0] == "walk to living_room" and "switch on television" in plan.steps
+
+
+def test_a_program_that_undoes_a_goal_step_never_replaces_the_plan():
+    take_off = [Example(f"t{i}", "Put shoes away", ["Walk to home office", "Find shoes", "Take off shoes", place])
+                for i, place in enumerate(["Put shoes in dresser", "Put shoes in closet"])]
+    put_on = Example("p", "Wear shoes", ["Walk to home office", "Find shoes", "Put on shoes"])
+    plugins.register_plugin(OddPlugin(), name="odd-selector")
+    try:
+        planner = get_planner(selector="odd")  # the model's one step agrees with no program: a program replaces it
+        plan = planner.plan("Put on my shoes", programs=[put_on, *take_off], voters=[])
+        undoing = planner.with_settings(skip_undo=False).plan("Put on my shoes", programs=[put_on, *take_off],
+                                                              voters=[])
+    finally:
+        plugins.unregister_plugin("odd-selector")
+    assert "put on shoes" in plan.state.goals
+    assert plan.state.consensus.chosen == "Wear shoes" and "take off shoes" not in plan.steps
+    assert undoing.state.consensus.chosen == "Put shoes away" and "take off shoes" in undoing.steps

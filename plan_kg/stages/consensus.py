@@ -1,11 +1,11 @@
 """Stage ``consensus``: of the model's plan and the retrieved programs (as admissible steps), the plan is the one
 with the highest mean ROUGE-1 F1 against the other candidates and the voters (``plan_kg.consensus``), the
-model's winning a tie; a program that breaks the task's condition (or, with ``keep_objects``, names none of the
-task's objects where the model's plan names one) may vote but not replace it. Then a required step the plan
-still lacks goes in, after the plan's last step on its object; where no step before the required one acts on its
-object, the approach to it goes just before ("find wall_clock" before "turn to wall_clock"). The task's first
-goal step (``grounding``) goes in where the plan holds none of them: a plan for "Switch on the laptop" switches it
-on. A plan an executor checked step by step is kept as it is.
+model's winning a tie; a program that breaks the task's condition, or undoes one of its goal steps (or, with
+``keep_objects``, names none of the task's objects where the model's plan names one), may vote but not replace
+it. Then a required step the plan still lacks goes in, after the plan's last step on its object; where no step
+before the required one acts on its object, the approach to it goes just before ("find wall_clock" before "turn
+to wall_clock"). The task's first goal step (``grounding``) goes in where the plan holds none of them: a plan for
+"Switch on the laptop" switches it on. A plan an executor checked step by step is kept as it is.
 """
 
 from dataclasses import dataclass
@@ -18,6 +18,7 @@ from plan_kg.objects import APPROACH
 from plan_kg.options import Options, option
 from plan_kg.selectors import admissible_program
 from plan_kg.state import Consensus, Parts, PlanState
+from plan_kg.steps import undoes
 
 FOLLOWS = 0.8  # a plan's ROUGE-1 F1 with a retrieved program from which the plan says it follows that program
 
@@ -65,8 +66,8 @@ def run(state: PlanState, settings, parts: Parts) -> None:
 
 def choose(state: PlanState, settings, parts: Parts) -> None:
     """The candidate that agrees most with the others and the voters, among those that may replace the model's
-    plan: one that breaks the task's condition may not, nor one that names none of the task's objects where
-    the model's plan names one."""
+    plan: one that breaks the task's condition may not, nor (``skip_undo``) one that undoes a goal step, nor (with
+    ``keep_objects``) one that names none of the task's objects where the model's plan names one."""
     s: Settings = settings.consensus
     admissible = parts.admissible()
     assert admissible is not None
@@ -79,6 +80,9 @@ def choose(state: PlanState, settings, parts: Parts) -> None:
     candidates = [model] + [as_steps(program) for program in state.programs or []]
     scores = agreement(candidates, [as_steps(voter) for voter in state.voters or []])
     eligible = [i for i in range(len(candidates)) if i == 0 or follows(candidates[i], state, parts)]
+    if settings.selection.skip_undo:  # nor one that undoes what the task is for ("take off shoes": "Put on my shoes")
+        eligible = [i for i in eligible
+                    if i == 0 or not any(undoes(goal, step) for goal in state.goals for step in candidates[i])]
     if s.keep_objects and state.objects:
         objects, vocabulary = set(state.objects), parts.objects()
 
