@@ -10,7 +10,7 @@ from conftest import DATA, run_plan_kg
 from plan_kg import get_planner, plugins
 from plan_kg.parsing import normalize_task
 from plan_kg.stages import STAGE_NAMES
-from plan_kg.steps import goes_round
+from plan_kg.steps import goes_round, undoes
 
 pytestmark = pytest.mark.slow  # the packaged Gemma 3 270M plans every task here
 
@@ -39,13 +39,15 @@ def test_watch_tv_plan_is_admissible_and_grounded(planner):
             "done": written.records[-1].step == "Done", "max_steps": len(written.steps) == 20}
     assert ends[written.stop_reason], (written.stop_reason, len(written.steps), lengths)
     # The default selector chose every step among a shortlist it shows, best first; a better one was passed
-    # over only because it would have gone round a loop.
+    # over only because it would have gone round a loop or undone the last step or a goal step.
     assert state.consensus.model_steps == written.steps
     for i, record in enumerate(written.records[: len(written.steps)]):
         scores = [c["score"] for c in record.candidates]
         ranked = [c["step"] for c in record.candidates]
         assert record.step == written.steps[i] and scores == sorted(scores, reverse=True)
-        assert all(goes_round(written.steps[:i], step) for step in ranked[: ranked.index(record.step)])
+        undone = written.steps[max(0, i - 1) : i] + state.goals
+        assert all(goes_round(written.steps[:i], step) or any(undoes(before, step) for before in undone)
+                   for step in ranked[: ranked.index(record.step)])
     assert len(state.programs) == 3
     assert list(plan.timings) == [*STAGE_NAMES, "total"]
 
@@ -59,6 +61,11 @@ def test_watch_tv_opens_in_a_room_the_domains_programs_walk_to_and_switches_on_t
     assert "living_room" not in walked and plan.state.room in (None, *walked)
     assert plan.steps[0] in {f"walk to {room}" for room in walked}
     assert {"switch on tv", "switch on television"} & set(plan.steps)
+    # The graph's order: HasPrerequisite(watch tv, switch tv on) puts the switching on first, and
+    # HasLastSubevent(watch tv, turn tv off) keeps "switch off tv" for the end, never right after "switch on tv".
+    assert plan.state.first["watch tv"] == ["switch on tv"] and plan.state.last == ["switch off tv"]
+    assert plan.steps.index("switch on tv") < plan.steps.index("watch tv")
+    assert "switch off tv" not in plan.steps[plan.steps.index("switch on tv") : -1]
 
 
 def test_the_issues_counterfactual_tasks_follow_their_condition(planner):
