@@ -214,3 +214,42 @@ def test_a_program_that_undoes_a_goal_step_never_replaces_the_plan():
     assert "put on shoes" in plan.state.goals
     assert plan.state.consensus.chosen == "Wear shoes" and "take off shoes" not in plan.steps
     assert undoing.state.consensus.chosen == "Put shoes away" and "take off shoes" in undoing.steps
+
+
+class WalksToBedroom:
+    """A selector plugin whose plan is one step that runs in the bare scene and agrees with no program."""
+
+    def choose(self, context, steps):
+        return Choice([Scored(context.done if steps else "walk to bedroom", 1.0, {"source": "walks"})])
+
+
+class WalksPlugin:
+    @hookimpl
+    def register_step_selectors(self, register):
+        register("walks", lambda options: WalksToBedroom())
+
+
+def test_with_the_simulator_only_a_retrieved_program_that_runs_may_replace_the_plan():
+    from plan_kg.execution import execute, prepare
+
+    cups = [Example(f"c{i}", task, ["Walk to dining room", "Find cup", "Grab cup"])
+            for i, task in enumerate(["Get cup", "Grab cup"])]  # agree with each other; the bare scene has no cup
+    tv = Example("t", "Turn on TV", ["Walk to home office", "Find television", "Switch on television"])
+    voter = Example("v", "Watch TV", ["Walk to home office", "Find television", "Switch on television", "Watch tv"])
+    plugins.register_plugin(WalksPlugin(), name="walks-selector")
+    try:
+        planner = get_planner(selector="walks", knowledge=False, execute=True)
+        plan = planner.plan("Watch TV", programs=[*cups, tv], voters=[voter])
+        kept = planner.with_settings(executable_programs=False).plan("Watch TV", programs=[*cups, tv], voters=[voter])
+        unchecked = planner.with_settings(execute=False).plan("Watch TV", programs=[*cups, tv], voters=[])
+    finally:
+        plugins.unregister_plugin("walks-selector")
+    assert kept.steps == ["walk to bedroom"] and kept.state.consensus is None
+    # Without the simulator the two cup programs agree most; with it, neither runs, and the tv program replaces
+    # the plan, its run the plan's record.
+    assert unchecked.state.consensus.chosen in {"Get cup", "Grab cup"}
+    assert plan.state.consensus.chosen == "Turn on TV"
+    assert plan.steps == ["walk to home_office", "find television", "switch on television"]
+    records = plan.trace["execution"]
+    assert [r["step"] for r in records] == plan.steps and all(r["status"] == "executed" for r in records)
+    assert execute(plan.steps, prepare()).executable

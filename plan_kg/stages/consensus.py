@@ -5,10 +5,14 @@ model's winning a tie; a program that breaks the task's condition, or undoes one
 it. Then a required step the plan still lacks goes in, after the plan's last step on its object; where no step
 before the required one acts on its object, the approach to it goes just before ("find wall_clock" before "turn
 to wall_clock"). The task's first goal step (``grounding``) goes in where the plan holds none of them: a plan for
-"Switch on the laptop" switches it on. A plan an executor checked step by step is kept as it is.
+"Switch on the laptop" switches it on. A plan an executor checked step by step is changed by nothing but, with
+``executable_programs``, the consensus among it and the retrieved programs that run to their end in the same
+scene: the simulator is the verifier of the candidates, and the chosen program's run becomes the plan's record.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from plan_kg.consensus import agreement, most_agreed, overlap_f1
 from plan_kg.datasets import Example
@@ -19,6 +23,9 @@ from plan_kg.options import Options, option
 from plan_kg.selectors import admissible_program
 from plan_kg.state import Consensus, Parts, PlanState
 from plan_kg.steps import undoes
+
+if TYPE_CHECKING:
+    from plan_kg.execution.checker import StepChecker
 
 FOLLOWS = 0.8  # a plan's ROUGE-1 F1 with a retrieved program from which the plan says it follows that program
 
@@ -33,6 +40,8 @@ class Settings(Options):
                                 "plan that names one (measured, not kept: docs/results.md).", experiment=True)
     goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
                                 "last step on that object.", experiment=True)
+    executable_programs: bool = option(True, "With --execute, a retrieved program that runs to its end in the scene "
+                                       "may replace the executed plan, as the consensus chooses.", experiment=True)
 
     def check(self) -> None:
         if self.voters < 0:
@@ -47,7 +56,17 @@ class Settings(Options):
 def run(state: PlanState, settings, parts: Parts) -> None:
     s: Settings = settings.consensus
     admissible = parts.admissible()
-    if state.accept is not None or admissible is None:  # a plan an executor checked step by step stays as it is
+    if admissible is None:
+        return
+    if state.accept is not None:  # a plan checked step by step: only a program that runs as it stands may replace it
+        checker = state.checker
+        if checker is not None and s.consensus and s.executable_programs and state.programs:
+            from plan_kg.execution.run import execute  # the simulator only where it runs
+
+            environment = checker.simulation.environment
+            choose(state, settings, parts, runs=lambda steps: execute(steps, environment).executable)
+            if state.consensus and state.consensus.chosen != "model":
+                state.checker = rerun(state.steps, checker)
         return
     if s.consensus and state.programs:
         choose(state, settings, parts)
@@ -64,10 +83,11 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         state.notes.append(f"the plan follows the retrieved program of {task!r} closely (ROUGE-1 {score:.2f})")
 
 
-def choose(state: PlanState, settings, parts: Parts) -> None:
+def choose(state: PlanState, settings, parts: Parts, runs: Callable[[list[str]], bool] | None = None) -> None:
     """The candidate that agrees most with the others and the voters, among those that may replace the model's
     plan: one that breaks the task's condition may not, nor (``skip_undo``) one that undoes a goal step, nor (with
-    ``keep_objects``) one that names none of the task's objects where the model's plan names one."""
+    ``keep_objects``) one that names none of the task's objects where the model's plan names one, nor (given
+    ``runs``) one that does not run."""
     s: Settings = settings.consensus
     admissible = parts.admissible()
     assert admissible is not None
@@ -79,7 +99,8 @@ def choose(state: PlanState, settings, parts: Parts) -> None:
     model = state.steps
     candidates = [model] + [as_steps(program) for program in state.programs or []]
     scores = agreement(candidates, [as_steps(voter) for voter in state.voters or []])
-    eligible = [i for i in range(len(candidates)) if i == 0 or follows(candidates[i], state, parts)]
+    eligible = [i for i in range(len(candidates))
+                if i == 0 or (follows(candidates[i], state, parts) and (runs is None or runs(candidates[i])))]
     if settings.selection.skip_undo:  # nor one that undoes what the task is for ("take off shoes": "Put on my shoes")
         eligible = [i for i in eligible
                     if i == 0 or not any(undoes(goal, step) for goal in state.goals for step in candidates[i])]
@@ -97,6 +118,18 @@ def choose(state: PlanState, settings, parts: Parts) -> None:
     state.consensus = Consensus(["model"] + [p.task for p in programs], scores,
                                 [voter.task for voter in state.voters or []],
                                 "model" if chosen == 0 else programs[chosen - 1].task, model)
+
+
+def rerun(steps: list[str], checker: "StepChecker") -> "StepChecker":
+    """A step checker that ran ``steps`` in ``checker``'s scene: the record of the program that replaced the plan
+    (the simulator's time of both runs)."""
+    from plan_kg.execution.checker import StepChecker
+
+    run = StepChecker(checker.simulation.environment, done=checker.done)
+    for step in steps:
+        run(step, [])
+    run.seconds += checker.seconds
+    return run
 
 
 def follows(steps: list[str], state: PlanState, parts: Parts) -> bool:
