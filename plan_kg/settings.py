@@ -47,7 +47,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-goal-in-plan": {"goal_in_plan": False},
     "name-retrieval": {"graph_query": 0.0},
     "no-repair": {"repair": False},
-    "no-executable-programs": {"executable_programs": False},
+    "no-verified-consensus": {"verified_consensus": False},
     "medoid": {"representative": "medoid"},  # not an ablation: the other program of each task, measured
 }
 

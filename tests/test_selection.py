@@ -219,8 +219,10 @@ def test_a_program_that_undoes_a_goal_step_never_replaces_the_plan():
 class WalksToBedroom:
     """A selector plugin whose plan is one step that runs in the bare scene and agrees with no program."""
 
+    first = "walk to bedroom"
+
     def choose(self, context, steps):
-        return Choice([Scored(context.done if steps else "walk to bedroom", 1.0, {"source": "walks"})])
+        return Choice([Scored(context.done if steps else self.first, 1.0, {"source": "walks"})])
 
 
 class WalksPlugin:
@@ -240,7 +242,7 @@ def test_with_the_simulator_only_a_retrieved_program_that_runs_may_replace_the_p
     try:
         planner = get_planner(selector="walks", knowledge=False, execute=True)
         plan = planner.plan("Watch TV", programs=[*cups, tv], voters=[voter])
-        kept = planner.with_settings(executable_programs=False).plan("Watch TV", programs=[*cups, tv], voters=[voter])
+        kept = planner.with_settings(verified_consensus=False).plan("Watch TV", programs=[*cups, tv], voters=[voter])
         unchecked = planner.with_settings(execute=False).plan("Watch TV", programs=[*cups, tv], voters=[])
     finally:
         plugins.unregister_plugin("walks-selector")
@@ -253,3 +255,20 @@ def test_with_the_simulator_only_a_retrieved_program_that_runs_may_replace_the_p
     records = plan.trace["execution"]
     assert [r["step"] for r in records] == plan.steps and all(r["status"] == "executed" for r in records)
     assert execute(plan.steps, prepare()).executable
+
+
+def test_with_the_simulator_a_goal_step_goes_in_only_where_the_plan_still_runs():
+    from plan_kg.execution import execute, prepare
+
+    plugins.register_plugin(WalksPlugin(), name="walks-selector")
+    try:
+        planner = get_planner(selector="walks", execute=True, retrieve=0, consensus=False)
+        tv = planner.plan("Turn on the TV")
+        kept = planner.with_settings(verified_consensus=False).plan("Turn on the TV")
+        cup = planner.plan("Grab the cup")  # the bare scene has no cup: "grab cup" cannot run
+    finally:
+        plugins.unregister_plugin("walks-selector")
+    assert tv.state.goals[0] == "switch on tv" and kept.steps == ["walk to bedroom"]
+    assert tv.steps[0] == "walk to bedroom" and tv.steps[-1] == "switch on tv" and len(tv.steps) > 2
+    assert [r["step"] for r in tv.trace["execution"]] == tv.steps and execute(tv.steps, prepare()).executable
+    assert "grab cup" in cup.state.goals and cup.steps == ["walk to bedroom"]

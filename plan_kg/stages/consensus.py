@@ -5,9 +5,10 @@ model's winning a tie; a program that breaks the task's condition, or undoes one
 it. Then a required step the plan still lacks goes in, after the plan's last step on its object; where no step
 before the required one acts on its object, the approach to it goes just before ("find wall_clock" before "turn
 to wall_clock"). The task's first goal step (``grounding``) goes in where the plan holds none of them: a plan for
-"Switch on the laptop" switches it on. A plan an executor checked step by step is changed by nothing but, with
-``executable_programs``, the consensus among it and the retrieved programs that run to their end in the same
-scene: the simulator is the verifier of the candidates, and the chosen program's run becomes the plan's record.
+"Switch on the laptop" switches it on. A plan the simulator checked step by step (``--execute``) goes through the
+same, with ``verified_consensus``, but each change must run to its end in the same scene: only the retrieved
+programs that run are candidates, and a goal or required step goes in only where the plan still runs. The
+simulator is the verifier, and the final plan's run becomes its record.
 """
 
 from collections.abc import Callable
@@ -40,8 +41,9 @@ class Settings(Options):
                                 "plan that names one (measured, not kept: docs/results.md).", experiment=True)
     goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
                                 "last step on that object.", experiment=True)
-    executable_programs: bool = option(True, "With --execute, a retrieved program that runs to its end in the scene "
-                                       "may replace the executed plan, as the consensus chooses.", experiment=True)
+    verified_consensus: bool = option(True, "With --execute, the consensus (a retrieved program in the plan's place, a "
+                                      "goal or required step put in) changes the executed plan only where the "
+                                      "change runs to its end in the scene.", experiment=True)
 
     def check(self) -> None:
         if self.voters < 0:
@@ -56,26 +58,29 @@ class Settings(Options):
 def run(state: PlanState, settings, parts: Parts) -> None:
     s: Settings = settings.consensus
     admissible = parts.admissible()
-    if admissible is None:
+    checker, checked = state.checker, state.accept is not None
+    # A plan checked step by step by a caller's own rule stays as it is; by the simulator alone, it changes only
+    # where the change runs to its end in the same scene.
+    if admissible is None or (checked and (checker is None or state.accept is not checker
+                                           or not s.verified_consensus)):
         return
-    if state.accept is not None:  # a plan checked step by step: only a program that runs as it stands may replace it
-        checker = state.checker
-        if checker is not None and s.consensus and s.executable_programs and state.programs:
-            from plan_kg.execution.run import execute  # the simulator only where it runs
-
-            environment = checker.simulation.environment
-            choose(state, settings, parts, runs=lambda steps: execute(steps, environment).executable)
-            if state.consensus and state.consensus.chosen != "model":
-                state.checker = rerun(state.steps, checker)
-        return
+    runs = runs_in(checker) if checker is not None else None
+    written = state.steps
     if s.consensus and state.programs:
-        choose(state, settings, parts)
+        choose(state, settings, parts, runs)
+
+    def verified(steps: list[str]) -> list[str]:
+        return steps if runs is None or runs(steps) else state.steps
+
+    most = settings.selection.max_steps
     if state.required and state.required not in state.steps:
-        state.steps = with_required(state.steps, state.required, parts, settings.selection.max_steps)
+        state.steps = verified(with_required(state.steps, state.required, parts, most))
     if state.required:
-        state.steps = approached(state.steps, state.required, parts, settings.selection.max_steps)
+        state.steps = verified(approached(state.steps, state.required, parts, most))
     if s.goal_in_plan and state.goals and not set(state.goals) & set(state.steps):
-        state.steps = with_required(state.steps, state.goals[0], parts, settings.selection.max_steps)
+        state.steps = verified(with_required(state.steps, state.goals[0], parts, most))
+    if checker is not None and state.steps != written:
+        state.checker = rerun(state.steps, checker)
     close = [(overlap_f1(state.steps, admissible_program(p, admissible, settings.selection.threshold)), p.task)
              for p in state.programs or []]
     if close and max(close)[0] >= FOLLOWS:
@@ -118,6 +123,14 @@ def choose(state: PlanState, settings, parts: Parts, runs: Callable[[list[str]],
     state.consensus = Consensus(["model"] + [p.task for p in programs], scores,
                                 [voter.task for voter in state.voters or []],
                                 "model" if chosen == 0 else programs[chosen - 1].task, model)
+
+
+def runs_in(checker: "StepChecker") -> Callable[[list[str]], bool]:
+    """Whether a plan runs to its end, from the start, in the scene ``checker`` plans in."""
+    from plan_kg.execution.run import execute  # the simulator only where it runs
+
+    environment = checker.simulation.environment
+    return lambda steps: execute(steps, environment).executable
 
 
 def rerun(steps: list[str], checker: "StepChecker") -> "StepChecker":
