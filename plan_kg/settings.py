@@ -47,7 +47,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-goal-in-plan": {"goal_in_plan": False},
     "name-retrieval": {"graph_query": 0.0},
     "no-repair": {"repair": False},
-    "no-verified-consensus": {"verified_consensus": False},
+    "verified-consensus": {"verified_consensus": True},  # not an ablation: plan-execute's consensus, measured
     "medoid": {"representative": "medoid"},  # not an ablation: the other program of each task, measured
 }
 

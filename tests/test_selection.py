@@ -240,13 +240,15 @@ def test_with_the_simulator_only_a_retrieved_program_that_runs_may_replace_the_p
     voter = Example("v", "Watch TV", ["Walk to home office", "Find television", "Switch on television", "Watch tv"])
     plugins.register_plugin(WalksPlugin(), name="walks-selector")
     try:
-        planner = get_planner(selector="walks", knowledge=False, execute=True)
+        planner = get_planner(selector="walks", knowledge=False, execute=True, verified_consensus=True)
         plan = planner.plan("Watch TV", programs=[*cups, tv], voters=[voter])
         kept = planner.with_settings(verified_consensus=False).plan("Watch TV", programs=[*cups, tv], voters=[voter])
+        default = get_planner(selector="walks", knowledge=False, execute=True).plan("Watch TV", programs=[*cups, tv],
+                                                                                     voters=[voter])
         unchecked = planner.with_settings(execute=False).plan("Watch TV", programs=[*cups, tv], voters=[])
     finally:
         plugins.unregister_plugin("walks-selector")
-    assert kept.steps == ["walk to bedroom"] and kept.state.consensus is None
+    assert kept.steps == default.steps == ["walk to bedroom"] and kept.state.consensus is None
     # Without the simulator the two cup programs agree most; with it, neither runs, and the tv program replaces
     # the plan, its run the plan's record.
     assert unchecked.state.consensus.chosen in {"Get cup", "Grab cup"}
@@ -262,7 +264,7 @@ def test_with_the_simulator_a_goal_step_goes_in_only_where_the_plan_still_runs()
 
     plugins.register_plugin(WalksPlugin(), name="walks-selector")
     try:
-        planner = get_planner(selector="walks", execute=True, retrieve=0, consensus=False)
+        planner = get_planner(selector="walks", execute=True, retrieve=0, consensus=False, verified_consensus=True)
         tv = planner.plan("Turn on the TV")
         kept = planner.with_settings(verified_consensus=False).plan("Turn on the TV")
         cup = planner.plan("Grab the cup")  # the bare scene has no cup: "grab cup" cannot run

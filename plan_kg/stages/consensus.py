@@ -5,10 +5,10 @@ model's winning a tie; a program that breaks the task's condition, or undoes one
 it. Then a required step the plan still lacks goes in, after the plan's last step on its object; where no step
 before the required one acts on its object, the approach to it goes just before ("find wall_clock" before "turn
 to wall_clock"). The task's first goal step (``grounding``) goes in where the plan holds none of them: a plan for
-"Switch on the laptop" switches it on. A plan the simulator checked step by step (``--execute``) goes through the
-same, with ``verified_consensus``, but each change must run to its end in the same scene: only the retrieved
-programs that run are candidates, and a goal or required step goes in only where the plan still runs. The
-simulator is the verifier, and the final plan's run becomes its record.
+"Switch on the laptop" switches it on. A plan the simulator checked step by step (``--execute``) is kept as it is;
+with ``verified_consensus`` (off: it lost on RobotHow's held-out tasks) it goes through the same, but each change
+must run to its end in the same scene: only the retrieved programs that run are candidates, and a goal or required
+step goes in only where the plan still runs. The simulator is the verifier, and the final plan's run its record.
 """
 
 from collections.abc import Callable
@@ -41,9 +41,10 @@ class Settings(Options):
                                 "plan that names one (measured, not kept: docs/results.md).", experiment=True)
     goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
                                 "last step on that object.", experiment=True)
-    verified_consensus: bool = option(True, "With --execute, the consensus (a retrieved program in the plan's place, a "
-                                      "goal or required step put in) changes the executed plan only where the "
-                                      "change runs to its end in the scene.", experiment=True)
+    verified_consensus: bool = option(False, "With --execute, the consensus (a retrieved program in the plan's place, "
+                                      "a goal or required step put in) changes the executed plan where the change "
+                                      "runs to its end in the scene (measured, not kept: docs/results.md).",
+                                      experiment=True)
 
     def check(self) -> None:
         if self.voters < 0:
