@@ -47,7 +47,6 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-goal-in-plan": {"goal_in_plan": False},
     "name-retrieval": {"graph_query": 0.0},
     "no-repair": {"repair": False},
-    "verified-consensus": {"verified_consensus": True},  # not an ablation: plan-execute's consensus, measured
     "medoid": {"representative": "medoid"},  # not an ablation: the other program of each task, measured
 }
 
