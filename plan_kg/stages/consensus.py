@@ -66,7 +66,7 @@ def run(state: PlanState, settings, parts: Parts) -> None:
                                            or not s.verified_consensus)):
         return
     runs = runs_in(checker) if checker is not None else None
-    written = state.steps
+    before = state.steps
     if s.consensus and state.programs:
         choose(state, settings, parts, runs)
 
@@ -80,7 +80,7 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         state.steps = verified(approached(state.steps, state.required, parts, most))
     if s.goal_in_plan and state.goals and not set(state.goals) & set(state.steps):
         state.steps = verified(with_required(state.steps, state.goals[0], parts, most))
-    if checker is not None and state.steps != written:
+    if checker is not None and state.steps != before:
         state.checker = rerun(state.steps, checker)
     close = [(overlap_f1(state.steps, admissible_program(p, admissible, settings.selection.threshold)), p.task)
              for p in state.programs or []]
@@ -135,8 +135,8 @@ def runs_in(checker: "StepChecker") -> Callable[[list[str]], bool]:
 
 
 def rerun(steps: list[str], checker: "StepChecker") -> "StepChecker":
-    """A step checker that ran ``steps`` in ``checker``'s scene: the record of the program that replaced the plan
-    (the simulator's time of both runs)."""
+    """A step checker that ran ``steps`` in ``checker``'s scene: the record of the plan the consensus changed (the
+    simulator's time of both runs)."""
     from plan_kg.execution.checker import StepChecker
 
     run = StepChecker(checker.simulation.environment, done=checker.done)
