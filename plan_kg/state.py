@@ -120,7 +120,7 @@ class PlanState:
             "notes": self.notes,
         }
         if self.checker is not None:
-            trace["execution"] = self.checker.trace(len(self.steps))  # the loop's run, or the program that replaced it
+            trace["execution"] = self.checker.trace(len(written.steps) if written else 0)
         if self.parts:
             trace["parts"] = [part.trace(settings) for part in self.parts]
         return trace

@@ -5,15 +5,10 @@ model's winning a tie; a program that breaks the task's condition, or undoes one
 it. Then a required step the plan still lacks goes in, after the plan's last step on its object; where no step
 before the required one acts on its object, the approach to it goes just before ("find wall_clock" before "turn
 to wall_clock"). The task's first goal step (``grounding``) goes in where the plan holds none of them: a plan for
-"Switch on the laptop" switches it on. A plan the simulator checked step by step (``--execute``) is kept as it is;
-with ``verified_consensus`` (off: it lost on RobotHow's held-out tasks) it goes through the same, but each change
-must run to its end in the same scene: only the retrieved programs that run are candidates, and a goal or required
-step goes in only where the plan still runs. The simulator is the verifier, and the final plan's run its record.
+"Switch on the laptop" switches it on. A plan an executor checked step by step is kept as it is.
 """
 
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 from plan_kg.consensus import agreement, most_agreed, overlap_f1
 from plan_kg.datasets import Example
@@ -24,9 +19,6 @@ from plan_kg.options import Options, option
 from plan_kg.selectors import admissible_program
 from plan_kg.state import Consensus, Parts, PlanState
 from plan_kg.steps import undoes
-
-if TYPE_CHECKING:
-    from plan_kg.execution.checker import StepChecker
 
 FOLLOWS = 0.8  # a plan's ROUGE-1 F1 with a retrieved program from which the plan says it follows that program
 
@@ -41,10 +33,6 @@ class Settings(Options):
                                 "plan that names one (measured, not kept: docs/results.md).", experiment=True)
     goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
                                 "last step on that object.", experiment=True)
-    verified_consensus: bool = option(False, "With --execute, the consensus (a retrieved program in the plan's place, "
-                                      "a goal or required step put in) changes the executed plan where the change "
-                                      "runs to its end in the scene (measured, not kept: docs/results.md).",
-                                      experiment=True)
 
     def check(self) -> None:
         if self.voters < 0:
@@ -59,29 +47,16 @@ class Settings(Options):
 def run(state: PlanState, settings, parts: Parts) -> None:
     s: Settings = settings.consensus
     admissible = parts.admissible()
-    checker, checked = state.checker, state.accept is not None
-    # A plan checked step by step by a caller's own rule stays as it is; by the simulator alone, it changes only
-    # where the change runs to its end in the same scene.
-    if admissible is None or (checked and (checker is None or state.accept is not checker
-                                           or not s.verified_consensus)):
+    if state.accept is not None or admissible is None:  # a plan an executor checked step by step stays as it is
         return
-    runs = runs_in(checker) if checker is not None else None
-    before = state.steps
     if s.consensus and state.programs:
-        choose(state, settings, parts, runs)
-
-    def verified(steps: list[str]) -> list[str]:
-        return steps if runs is None or runs(steps) else state.steps
-
-    most = settings.selection.max_steps
+        choose(state, settings, parts)
     if state.required and state.required not in state.steps:
-        state.steps = verified(with_required(state.steps, state.required, parts, most))
+        state.steps = with_required(state.steps, state.required, parts, settings.selection.max_steps)
     if state.required:
-        state.steps = verified(approached(state.steps, state.required, parts, most))
+        state.steps = approached(state.steps, state.required, parts, settings.selection.max_steps)
     if s.goal_in_plan and state.goals and not set(state.goals) & set(state.steps):
-        state.steps = verified(with_required(state.steps, state.goals[0], parts, most))
-    if checker is not None and state.steps != before:
-        state.checker = rerun(state.steps, checker)
+        state.steps = with_required(state.steps, state.goals[0], parts, settings.selection.max_steps)
     close = [(overlap_f1(state.steps, admissible_program(p, admissible, settings.selection.threshold)), p.task)
              for p in state.programs or []]
     if close and max(close)[0] >= FOLLOWS:
@@ -89,11 +64,10 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         state.notes.append(f"the plan follows the retrieved program of {task!r} closely (ROUGE-1 {score:.2f})")
 
 
-def choose(state: PlanState, settings, parts: Parts, runs: Callable[[list[str]], bool] | None = None) -> None:
+def choose(state: PlanState, settings, parts: Parts) -> None:
     """The candidate that agrees most with the others and the voters, among those that may replace the model's
     plan: one that breaks the task's condition may not, nor (``skip_undo``) one that undoes a goal step, nor (with
-    ``keep_objects``) one that names none of the task's objects where the model's plan names one, nor (given
-    ``runs``) one that does not run."""
+    ``keep_objects``) one that names none of the task's objects where the model's plan names one."""
     s: Settings = settings.consensus
     admissible = parts.admissible()
     assert admissible is not None
@@ -105,8 +79,7 @@ def choose(state: PlanState, settings, parts: Parts, runs: Callable[[list[str]],
     model = state.steps
     candidates = [model] + [as_steps(program) for program in state.programs or []]
     scores = agreement(candidates, [as_steps(voter) for voter in state.voters or []])
-    eligible = [i for i in range(len(candidates))
-                if i == 0 or (follows(candidates[i], state, parts) and (runs is None or runs(candidates[i])))]
+    eligible = [i for i in range(len(candidates)) if i == 0 or follows(candidates[i], state, parts)]
     if settings.selection.skip_undo:  # nor one that undoes what the task is for ("take off shoes": "Put on my shoes")
         eligible = [i for i in eligible
                     if i == 0 or not any(undoes(goal, step) for goal in state.goals for step in candidates[i])]
@@ -124,26 +97,6 @@ def choose(state: PlanState, settings, parts: Parts, runs: Callable[[list[str]],
     state.consensus = Consensus(["model"] + [p.task for p in programs], scores,
                                 [voter.task for voter in state.voters or []],
                                 "model" if chosen == 0 else programs[chosen - 1].task, model)
-
-
-def runs_in(checker: "StepChecker") -> Callable[[list[str]], bool]:
-    """Whether a plan runs to its end, from the start, in the scene ``checker`` plans in."""
-    from plan_kg.execution.run import execute  # the simulator only where it runs
-
-    environment = checker.simulation.environment
-    return lambda steps: execute(steps, environment).executable
-
-
-def rerun(steps: list[str], checker: "StepChecker") -> "StepChecker":
-    """A step checker that ran ``steps`` in ``checker``'s scene: the record of the plan the consensus changed (the
-    simulator's time of both runs)."""
-    from plan_kg.execution.checker import StepChecker
-
-    run = StepChecker(checker.simulation.environment, done=checker.done)
-    for step in steps:
-        run(step, [])
-    run.seconds += checker.seconds
-    return run
 
 
 def follows(steps: list[str], state: PlanState, parts: Parts) -> bool:
