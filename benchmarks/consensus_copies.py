@@ -19,21 +19,11 @@ import argparse
 import json
 from pathlib import Path
 
-from plan_kg import get_planner, parsing
+from plan_kg import get_planner
 from plan_kg.metrics import rouge1_f1
-from plan_kg.objects import VERB_FLOOR
+from plan_kg.stages.grounding import own_objects
 
 FLOORS = (0.4, 0.5, 0.6, 0.7, 0.8)
-
-
-def own_objects(planner, task: str, entities: list[str]) -> set[str]:
-    """The domain objects the task's own words name, as grounding reads them (the graph's left out)."""
-    vocabulary, rooms = planner.objects(), set(planner.domain.rooms)
-    tagged = dict(parsing.tag(task.lower().split()))
-    nouns = [text for text in entities[1:] if not tagged.get(text, "NN").startswith("VB")]
-    verbs = [word for word, tag in tagged.items() if tag.startswith("VB")]
-    return {name for name in vocabulary.objects_of(nouns) + vocabulary.objects_of(verbs, VERB_FLOOR)
-            if name and name not in rooms}
 
 
 def copies_of(records: list[dict], planner) -> list[dict]:
@@ -48,7 +38,7 @@ def copies_of(records: list[dict], planner) -> list[dict]:
         if chosen == "model" or chosen not in exemplars:
             continue
         vectors = planner.translator.embed([record["task"], chosen])
-        own = own_objects(planner, record["task"], trace.get("entities") or [])
+        own = set(own_objects(record["task"], trace.get("entities") or [], planner))
 
         def named(steps: list[str], own: set[str] = own) -> int:
             return len({vocabulary.object_of_step(step) for step in steps} & own)
@@ -81,6 +71,8 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
+    if not (args.run / "plans.jsonl").is_file():
+        parser.error(f"{args.run} holds no plans.jsonl: give an evaluation's --out folder")
     records = [r for r in map(json.loads, (args.run / "plans.jsonl").open(encoding="utf-8"))
                if r["planner"] == args.planner and not r.get("error")]
     copies = copies_of(records, get_planner(seed=0, generation=False))

@@ -41,3 +41,11 @@ def test_a_copy_of_a_far_program_that_drops_the_tasks_object_is_found_and_scored
     assert by_rule["name cosine below 0.4"]["plans"] == (copies[0]["cosine"] < 0.4)
     change = by_rule["name cosine below 0.8"]["rouge1_change"]
     assert change == pytest.approx((copies[0]["model"] - copies[0]["kept"]) / 2, abs=1e-4)
+
+
+def test_a_folder_without_records_is_one_error_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr("sys.argv", ["consensus_copies.py", str(tmp_path)])
+    with pytest.raises(SystemExit) as exit_info:
+        consensus_copies.main()
+    assert exit_info.value.code == 2
+    assert capsys.readouterr().err.splitlines()[-1].endswith("holds no plans.jsonl: give an evaluation's --out folder")

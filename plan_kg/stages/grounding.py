@@ -85,11 +85,7 @@ def task_objects(state: PlanState, parts: Parts, most: int, floor: float) -> lis
     if not vocabulary.usable:
         return []
     rooms = set(parts.domain.rooms)  # a room is where the task happens, not a thing it uses
-    tagged = dict(parsing.tag(state.base.lower().split()))
-    nouns = [text for text in state.entities[1:] if not tagged.get(text, "NN").startswith("VB")]
-    verbs = [word for word, tag in tagged.items() if tag.startswith("VB")]
-    own = [name for name in vocabulary.objects_of(nouns) + vocabulary.objects_of(verbs, VERB_FLOOR)
-           if name and name not in rooms]
+    own = own_objects(state.base, state.entities, parts)
     linked = [e.tail for e in state.subgraph if e.hop == 1 and e.relation in OBJECT_RELATIONS]
     if state.seeds:
         pointing = parts.store.incoming(state.seeds, relations=POINTING_AT, top_k=INCOMING)
@@ -101,6 +97,16 @@ def task_objects(state: PlanState, parts: Parts, most: int, floor: float) -> lis
         relevance = dict(zip(graph, (vectors[1:] @ vectors[0]).tolist(), strict=True))
         graph = sorted((name for name in graph if relevance[name] >= floor), key=lambda name: -relevance[name])
     return list(dict.fromkeys(own + graph))[:most]
+
+
+def own_objects(task: str, entities: list[str], parts: Parts) -> list[str]:
+    """The domain objects the task's own words name (its nouns, its verbs that name a thing: "vacuum"), no room."""
+    vocabulary, rooms = parts.objects(), set(parts.domain.rooms)
+    tagged = dict(parsing.tag(task.lower().split()))
+    nouns = [text for text in entities[1:] if not tagged.get(text, "NN").startswith("VB")]
+    verbs = [word for word, tag in tagged.items() if tag.startswith("VB")]
+    return [name for name in vocabulary.objects_of(nouns) + vocabulary.objects_of(verbs, VERB_FLOOR)
+            if name and name not in rooms]
 
 
 def room_of_objects(objects: list[str], rooms: tuple[str, ...]) -> tuple[str | None, dict[str, float]]:
