@@ -94,7 +94,6 @@ class StepContext:
     goals: list[str] = field(default_factory=list)  # the steps that achieve the task
     first: dict[str, list[str]] = field(default_factory=dict)  # step -> the steps the graph puts before it
     last: list[str] = field(default_factory=list)  # the steps the graph says end the task
-    own: list[str] = field(default_factory=list)  # the steps of the objects the task's own words name
     memo: dict = field(default_factory=dict)  # a selector's per-plan state (its shortlist)
 
 

@@ -93,9 +93,6 @@ class ScoreOptions(Options):
                                      "steps) in full every step, whatever their first word.", experiment=True)
     goal_wait: int = option(3, "Steps past the programs' median length a plan may take to reach a goal step.",
                             experiment=True)
-    object_wait: bool = option(True, "The length stop waits (as for a goal step) for a step of an object the "
-                               "task's own words name, whose steps get the hint bonus while it waits.",
-                               experiment=True)
 
     def check(self) -> None:
         if self.width < 1:
@@ -117,7 +114,6 @@ class ScoreSelector:
         self.hints_in_prompt = options.hints_in_prompt
         self.knowledge_in_full = options.knowledge_in_full
         self.goal_wait = options.goal_wait
-        self.object_wait = options.object_wait
 
     def shortlist(self, context: StepContext) -> list[tuple[str, str]]:
         """(admissible step, source) of every candidate, without repeats, "Done" last."""
@@ -157,12 +153,9 @@ class ScoreSelector:
         if not context.programs:
             return GenerateSelector().choose(context, steps)
         target = self.target_length(context)
-        # At the programs' length the plan ends, unless it has not reached a goal step (or, with object_wait, a
-        # step of an object the task names: retrieved programs about another task touch none) yet: then it may go on.
-        own = set(context.own) if self.object_wait and not set(context.own) & set(steps) else set()
-        reached = not own and (not context.goals or set(context.goals) & set(steps))
-        waiting = target is not None and len(steps) >= target
-        if waiting and (reached or len(steps) >= target + self.goal_wait):
+        # At the programs' length the plan ends, unless it has not reached a goal step yet: then it may go on.
+        reached = not context.goals or set(context.goals) & set(steps)
+        if target is not None and len(steps) >= target and (reached or len(steps) >= target + self.goal_wait):
             return Choice([], stop="length")
         shortlist = self.shortlist(context)
         if not hasattr(context.backend, "score"):
@@ -196,7 +189,6 @@ class ScoreSelector:
                 ready = (step not in steps and all(before in steps for before in context.first.get(step, ()))
                          and (step not in context.last or target is None or len(steps) + 1 >= target))
                 bonus = self.bonus.get(source, 0.0) if ready else 0.0
-                bonus += self.bonus["hint"] if waiting and step in own else 0.0
                 parts = {"source": source, "logprob": mean, "repeat": repeat}
                 ranked.append(Scored(step, mean + repeat + bonus, {**parts, "bonus": bonus} if bonus else parts))
             else:  # not scored in full: after those that were, by their first word

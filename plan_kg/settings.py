@@ -43,7 +43,6 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "retrieve-by-program": {"retrieve_by": "program"},  # not an ablation: the other retrieval, measured
     "no-task-objects": {"objects": 0},
     "no-goal-steps": {"goal_steps": False},
-    "no-object-wait": {"object_wait": False},
     "object-consensus": {"keep_objects": True},  # not an ablation: the consensus rule measured, not kept
     "no-goal-in-plan": {"goal_in_plan": False},
     "name-retrieval": {"graph_query": 0.0},

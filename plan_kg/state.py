@@ -72,7 +72,6 @@ class PlanState:
     objects: list[str] = field(default_factory=list)  # grounding: the task's objects, as the domain names them
     object_steps: list[str] = field(default_factory=list)  # grounding: their steps, candidates every step
     goals: list[str] = field(default_factory=list)  # grounding: the steps that achieve the task
-    own_steps: list[str] = field(default_factory=list)  # grounding: the steps of the objects its own words name
     required: str | None = None  # grounding: the condition's required step, as an admissible step
     checker: StepChecker | None = None  # execution
     written: StepLoopResult | None = None  # selection: the model's plan and each step's candidates

@@ -110,7 +110,6 @@ def write_plan(
     goals: list[str] | None = None,
     first: dict[str, list[str]] | None = None,
     last: list[str] | None = None,
-    own: list[str] | None = None,
     opening: list[str] | None = None,
     repairs: Callable[[str], list[str]] | None = None,
     on_step: Callable[[StepLoopResult], None] | None = None,
@@ -121,9 +120,8 @@ def write_plan(
     ranked step (an executor that cannot carry it out); the next one is taken, and the plan stops when the
     selector's whole ranking is refused. ``skip_loops``: a ranked step that would go round is passed over;
     ``skip_undo``: so is one that undoes the step before it or one of ``goals``. ``distinct``: the chosen step, if
-    already in the plan, ends it. ``object_steps``, ``goals``, ``first``, ``last`` and ``own`` (the grounded knowledge, the
-    steps the graph puts before a step, those it ends with, and the steps of the objects the task's own words
-    name) are the selector's to use. The plan starts with the
+    already in the plan, ends it. ``object_steps``, ``goals``, ``first`` and ``last`` (the grounded knowledge, the
+    steps the graph puts before a step, and those it ends with) are the selector's to use. The plan starts with the
     ``opening`` steps (a place the task names), each that ``accept`` takes. Where ``accept`` refuses the best step,
     ``repairs(step)`` may name what its failed precondition asks for first (stand up, find its object, open it, turn
     to it): the first of those that ``accept`` takes is this turn's step (the next turn may then take the refused
@@ -132,7 +130,7 @@ def write_plan(
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed,
                           list(object_steps or []), list(goals or []), dict(first or {}),
-                          list(last or []), list(own or []))
+                          list(last or []))
     written = StepLoopResult()
     for step in opening or []:
         if accept is None or accept(step, written.steps):

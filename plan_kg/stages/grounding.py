@@ -4,8 +4,7 @@
   tails of the seeds' UsedFor, AtLocation and CapableOf edges, and the heads of the UsedFor and CapableOf edges
   that point at a seed: ``CapableOf(iron, press clothe)``, ``UsedFor(sofa, watch tv)``), each mapped onto the
   domain's objects (``plan_kg.objects``) and ranked by meaning. Their steps ("find iron", "switch on iron")
-  become candidates the selector scores in full every step; with ``object_wait`` the length stop waits for a
-  step of an object the task names.
+  become candidates the selector scores in full every step.
 - **The goal steps** (``goal_steps``): the step that achieves the task: the task's own words and its verb phrase
   translated, when the translation is close, acts on one object and its verb says something (no mere approach,
   "walk to", "find"). The length stop waits for one.
@@ -52,10 +51,8 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         return
     knowledge = settings.subgraph.knowledge and vocabulary.usable
     if knowledge and s.objects:
-        own = own_objects(state.base, state.entities, parts)
-        state.objects = task_objects(state, parts, own, s.objects, settings.adaption.cosine_threshold)
+        state.objects = task_objects(state, parts, s.objects, settings.adaption.cosine_threshold)
         state.object_steps = list(dict.fromkeys(step for name in state.objects for step in vocabulary.steps_for(name)))
-        state.own_steps = [step for step in state.object_steps if vocabulary.object_of_step(step) in own]
     if knowledge and s.goal_steps:
         state.goals = goal_steps(state, parts, settings.selection.threshold)
     if settings.adaption.domain_hints and parts.domain.walked_rooms:
@@ -81,10 +78,14 @@ def required_text(condition: Condition) -> str:
     return " ".join(condition.required.lower().split()).rstrip(".!")
 
 
-def task_objects(state: PlanState, parts: Parts, own: list[str], most: int, floor: float) -> list[str]:
-    """The task's ``own`` objects (those its words name) first, then the graph's, most relevant to the task first
+def task_objects(state: PlanState, parts: Parts, most: int, floor: float) -> list[str]:
+    """The domain objects of the task's own words first, then the graph's, most relevant to the task first
     (those less than ``floor`` similar to it left out)."""
-    vocabulary, rooms = parts.objects(), set(parts.domain.rooms)  # a room is where the task happens, not a thing
+    vocabulary = parts.objects()
+    if not vocabulary.usable:
+        return []
+    rooms = set(parts.domain.rooms)  # a room is where the task happens, not a thing it uses
+    own = own_objects(state.base, state.entities, parts)
     linked = [e.tail for e in state.subgraph if e.hop == 1 and e.relation in OBJECT_RELATIONS]
     if state.seeds:
         pointing = parts.store.incoming(state.seeds, relations=POINTING_AT, top_k=INCOMING)

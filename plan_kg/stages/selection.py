@@ -65,7 +65,6 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         goals=state.goals,
         first=state.first,
         last=state.last,
-        own=state.own_steps,
         opening=[f"walk to {place}"] if place else None,
         repairs=repairs(state, parts) if state.checker is not None and s.repair else None,
         on_step=on_step,
