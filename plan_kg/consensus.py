@@ -5,11 +5,32 @@ mean ROUGE-1 F1 (unigram overlap, ``plan_kg.metrics.words``) against the others 
 nearest the task by their text, which the prompt does not hold), and the best is the plan; the model's plan
 wins a tie. A model's plan that wandered off (a loop stopped after one step, a less similar
 program followed to the end) agrees with none of the programs, and the most typical program takes its place.
+In a domain of free text the graph may weigh in: a candidate's share of the words of the task's subgraph
+(``topic_words``, ``topic_share``) says how near it stays to the task's topic.
 """
 
+import re
 from collections import Counter
 
 from plan_kg.metrics import words
+
+# Words every edge and article says: they tell no topic apart.
+STOP_WORDS = frozenset(("a", "an", "the", "of", "to", "and", "or", "in", "on", "for", "with", "your", "you", "it", "is",
+                        "be", "at", "by", "from", "as", "that", "this", "how", "into", "up", "out"))
+_LETTERS = re.compile(r"[a-z]+")
+
+
+def topic_words(task: str, edges) -> set[str]:
+    """The words of the ends of ``edges`` (``plan_kg.kg.Edge``), less the task's own words and stop words."""
+    found = {word for edge in edges for word in _LETTERS.findall(f"{edge.head} {edge.tail}".lower())}
+    return found - set(_LETTERS.findall(task.lower())) - STOP_WORDS
+
+
+def topic_share(plans: list[list[str]], topic: set[str]) -> list[float]:
+    """The share of the ``topic`` words each plan says."""
+    if not topic:
+        return [0.0] * len(plans)
+    return [len(set(_LETTERS.findall(" ".join(plan).lower())) & topic) / len(topic) for plan in plans]
 
 
 def overlap_f1(a: list[str], b: list[str]) -> float:

@@ -45,6 +45,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-goal-steps": {"goal_steps": False},
     "object-consensus": {"keep_objects": True},  # not an ablation: the consensus rule measured, not kept
     "no-goal-in-plan": {"goal_in_plan": False},
+    "no-topic": {"topic_weight": 0.0},
     "name-retrieval": {"graph_query": 0.0},
     "no-repair": {"repair": False},
     "medoid": {"representative": "medoid"},  # not an ablation: the other program of each task, measured

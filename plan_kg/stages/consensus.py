@@ -1,16 +1,16 @@
 """Stage ``consensus``: of the model's plan and the retrieved programs (as admissible steps), the plan is the one
-with the highest mean ROUGE-1 F1 against the other candidates and the voters (``plan_kg.consensus``), the
-model's winning a tie; a program that breaks the task's condition, or undoes one of its goal steps (or, with
-``keep_objects``, names none of the task's objects where the model's plan names one), may vote but not replace
-it. Then a required step the plan still lacks goes in, after the plan's last step on its object; where no step
-before the required one acts on its object, the approach to it goes just before ("find wall_clock" before "turn
-to wall_clock"). The task's first goal step (``grounding``) goes in where the plan holds none of them: a plan for
-"Switch on the laptop" switches it on. A plan an executor checked step by step is kept as it is.
+with the highest mean ROUGE-1 F1 against the other candidates and the voters (``plan_kg.consensus``), plus, in a
+free-text domain, ``topic_weight`` times its share of the task's subgraph words; the model's wins a tie. A program
+that breaks the task's condition, or undoes a goal step (or, with ``keep_objects``, names none of the task's
+objects where the model's plan names one), may vote but not replace it. A required step the plan lacks goes in
+after its last step on its object, with the approach to the object where no earlier step acts on it ("find
+wall_clock" before "turn to wall_clock"); the first goal step goes in where the plan holds none of them. A plan an
+executor checked step by step is kept as it is.
 """
 
 from dataclasses import dataclass
 
-from plan_kg.consensus import agreement, most_agreed, overlap_f1
+from plan_kg.consensus import agreement, most_agreed, overlap_f1, topic_share, topic_words
 from plan_kg.datasets import Example
 from plan_kg.errors import PlanKGError
 from plan_kg.knowledge import room_named
@@ -33,6 +33,8 @@ class Settings(Options):
                                 "plan that names one (measured, not kept: docs/results.md).", experiment=True)
     goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
                                 "last step on that object.", experiment=True)
+    topic_weight: float = option(1.5, "In a free-text domain (WikiHow), weight of a candidate's share of the words "
+                                 "of the task's subgraph, beside its agreement (0: agreement alone).", experiment=True)
 
     def check(self) -> None:
         if self.voters < 0:
@@ -79,18 +81,16 @@ def choose(state: PlanState, settings, parts: Parts) -> None:
     model = state.steps
     candidates = [model] + [as_steps(program) for program in state.programs or []]
     scores = agreement(candidates, [as_steps(voter) for voter in state.voters or []])
+    if s.topic_weight and not parts.objects().usable:  # free text: the graph says which article keeps to the topic
+        topic = topic_share(candidates, topic_words(state.base, state.subgraph))
+        scores = [score + s.topic_weight * share for score, share in zip(scores, topic, strict=True)]
     eligible = [i for i in range(len(candidates)) if i == 0 or follows(candidates[i], state, parts)]
     if settings.selection.skip_undo:  # nor one that undoes what the task is for ("take off shoes": "Put on my shoes")
         eligible = [i for i in eligible
                     if i == 0 or not any(undoes(goal, step) for goal in state.goals for step in candidates[i])]
-    if s.keep_objects and state.objects:
-        objects, vocabulary = set(state.objects), parts.objects()
-
-        def names_one(steps: list[str]) -> bool:
-            return any(vocabulary.object_of_step(step) in objects for step in steps)
-
-        if names_one(model):
-            eligible = [i for i in eligible if i == 0 or names_one(candidates[i])]
+    if s.keep_objects and state.objects:  # each candidate: does it name one of the task's objects?
+        named = [any(parts.objects().object_of_step(step) in state.objects for step in plan) for plan in candidates]
+        eligible = [i for i in eligible if i == 0 or named[i] or not named[0]]
     chosen = eligible[most_agreed([scores[i] for i in eligible])]
     state.steps = candidates[chosen]
     programs = state.programs or []
