@@ -2,7 +2,8 @@
 
 import pytest
 
-from plan_kg.consensus import agreement, most_agreed, overlap_f1
+from plan_kg.consensus import agreement, most_agreed, overlap_f1, topic_share, topic_words
+from plan_kg.kg.edges import Edge
 from plan_kg.metrics import rouge1_f1
 
 TV = ["walk to living_room", "find remote_control", "switch on television"]
@@ -35,3 +36,12 @@ def test_voters_vote_but_are_never_chosen():
     assert len(scores) == 2 and most_agreed(scores) == 1
     assert scores[1] == pytest.approx((overlap_f1(TV, ODD) + overlap_f1(TV, TV_LONGER)) / 2)
     assert agreement([TV], voters=[TV_LONGER]) == [pytest.approx(overlap_f1(TV, TV_LONGER))]
+
+
+def test_the_topic_is_the_subgraphs_words_less_the_tasks_own_and_the_stop_words():
+    edges = [Edge("tea", "AtLocation", "tea cup"), Edge("iced tea", "UsedFor", "cool off on a hot day")]
+    topic = topic_words("How to Make Iced Tea", edges)
+    assert topic == {"cup", "cool", "off", "hot", "day"}
+    articles = [["Pour the tea into a cup.", "Add ice."], ["Sit in the shade on a hot day.", "Cool off."], ["Add ice."]]
+    assert topic_share(articles, topic) == [pytest.approx(1 / 5), pytest.approx(4 / 5), 0.0]
+    assert topic_share(articles, set()) == [0.0, 0.0, 0.0]  # no graph: the share weighs nothing

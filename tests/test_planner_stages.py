@@ -596,3 +596,25 @@ def test_a_required_step_gets_the_approach_to_its_object_where_nothing_before_re
         "find tv", "turn to tv", "grab cup"]
     assert approached(["grab cup", "grab plate", "turn to tv"], "turn to tv", parts, 3) == [
         "grab cup", "grab plate", "turn to tv"]
+
+
+def test_in_a_free_text_domain_the_graph_chooses_the_article_that_keeps_to_the_tasks_topic():
+    from plan_kg.stages.consensus import choose
+    from plan_kg.state import PlanState
+
+    planner = plugins.get_planner(domain=plugins.domain("wikihow", DATA / "wikihow" / "steps.json"), generation=False)
+    model = ["watch online tutorials", "relax and enjoy yourself"]
+    mural = Example("a", "How to Paint a Wall", ["prepare the wall to be painted",
+                                                  "paint in the base coat of the background", "seal the mural if needed"])
+    chat = Example("b", "How to Improvise", ["watch online tutorials", "relax and enjoy yourself", "participate"])
+    # The subgraph of "paint a mural" says wall, coat and background; only the mural article says them.
+    subgraph = [Edge("mural", "AtLocation", "wall"), Edge("paint", "UsedFor", "coat"),
+                Edge("mural", "HasA", "background")]
+    for weight, chosen in ((0.0, "model"), (1.5, "How to Paint a Wall")):
+        state = PlanState("How to Paint a Mural", programs=[mural, chat], voters=[], steps=list(model),
+                          subgraph=subgraph)
+        choose(state, planner.settings.changed(planner.selectors, topic_weight=weight), planner)
+        assert state.consensus.chosen == chosen
+    without_graph = PlanState("How to Paint a Mural", programs=[mural, chat], voters=[], steps=list(model))
+    choose(without_graph, planner.settings, planner)
+    assert without_graph.consensus.chosen == "model"
