@@ -604,8 +604,8 @@ def test_in_a_free_text_domain_the_graph_chooses_the_article_that_keeps_to_the_t
 
     planner = plugins.get_planner(domain=plugins.domain("wikihow", DATA / "wikihow" / "steps.json"), generation=False)
     model = ["watch online tutorials", "relax and enjoy yourself"]
-    mural = Example("a", "How to Paint a Wall", ["prepare the wall to be painted",
-                                                  "paint in the base coat of the background", "seal the mural if needed"])
+    mural = Example("a", "How to Paint a Wall", ["prepare the wall to be painted", "paint in the base coat of the "
+                                                 "background", "seal the mural if needed"])
     chat = Example("b", "How to Improvise", ["watch online tutorials", "relax and enjoy yourself", "participate"])
     # The subgraph of "paint a mural" says wall, coat and background; only the mural article says them.
     subgraph = [Edge("mural", "AtLocation", "wall"), Edge("paint", "UsedFor", "coat"),
