@@ -17,7 +17,7 @@ from plan_kg.metrics import words
 # Words every edge and article says: they tell no topic apart.
 STOP_WORDS = frozenset(("a", "an", "the", "of", "to", "and", "or", "in", "on", "for", "with", "your", "you", "it", "is",
                         "be", "at", "by", "from", "as", "that", "this", "how", "into", "up", "out"))
-_LETTERS = re.compile(r"[a-z]+")
+_LETTERS = re.compile(r"[a-z]+")  # letters only, not ``metrics.words``: the topic weight was chosen with these words
 
 
 def topic_words(task: str, edges) -> set[str]:

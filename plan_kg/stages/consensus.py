@@ -89,7 +89,8 @@ def choose(state: PlanState, settings, parts: Parts) -> None:
         eligible = [i for i in eligible
                     if i == 0 or not any(undoes(goal, step) for goal in state.goals for step in candidates[i])]
     if s.keep_objects and state.objects:  # each candidate: does it name one of the task's objects?
-        named = [any(parts.objects().object_of_step(step) in state.objects for step in plan) for plan in candidates]
+        vocabulary, objects = parts.objects(), set(state.objects)
+        named = [any(vocabulary.object_of_step(step) in objects for step in plan) for plan in candidates]
         eligible = [i for i in eligible if i == 0 or named[i] or not named[0]]
     chosen = eligible[most_agreed([scores[i] for i in eligible])]
     state.steps = candidates[chosen]
