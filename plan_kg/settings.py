@@ -43,6 +43,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "retrieve-by-program": {"retrieve_by": "program"},  # not an ablation: the other retrieval, measured
     "no-task-objects": {"objects": 0},
     "no-goal-steps": {"goal_steps": False},
+    "no-graph-goals": {"graph_goals": False},
     "object-consensus": {"keep_objects": True},  # not an ablation: the consensus rule measured, not kept
     "no-goal-in-plan": {"goal_in_plan": False},
     "no-topic": {"topic_weight": 0.0},

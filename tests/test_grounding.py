@@ -75,6 +75,16 @@ def test_goal_steps_and_the_room_of_the_objects(knowledge_planner):
 
 
 @pytest.mark.slow
+def test_the_graph_says_what_the_task_takes_as_a_goal_step(knowledge_planner):
+    # HasPrerequisite(go to bed, lie in bed): on the bed the task names; "go to bed" itself translates to no goal.
+    assert knowledge_planner.run("Go to bed", until="grounding").goals == ["lie on bed"]
+    assert knowledge_planner.with_settings(graph_goals=False).run("Go to bed", until="grounding").goals == []
+    # HasSubevent(read news, open newspaper), on the newspaper "news" names.
+    assert knowledge_planner.run("Read news", until="grounding").goals == ["open newspaper"]
+    assert knowledge_planner.with_settings(graph_goals=False).run("Read news", until="grounding").goals == []
+
+
+@pytest.mark.slow
 def test_without_the_graph_no_objects_no_goals_but_the_condition_holds(knowledge_planner):
     bare = knowledge_planner.with_settings(knowledge=False)
     state = bare.run("Watch TV (sit on couch) in the bedroom", until="exemplar_retrieval")

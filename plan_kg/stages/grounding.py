@@ -7,7 +7,9 @@
   become candidates the selector scores in full every step.
 - **The goal steps** (``goal_steps``): the step that achieves the task: the task's own words and its verb phrase
   translated, when the translation is close, acts on one object and its verb says something (no mere approach,
-  "walk to", "find"). The length stop waits for one.
+  "walk to", "find"); then, with ``graph_goals``, what the graph says the task takes (its HasPrerequisite and
+  HasSubevent edges: "go to bed" takes "lie in bed"), translated, on an object the task's own words name. The
+  length stop waits for one.
 - **The room** (with ``domain_hints``): the domain room the task's objects stand in, by the domain's scenes;
   the retrieved programs' opening walk goes there, where they open with one.
 - **The condition** (``plan_kg.conditions``), with or without the graph: the task's own place is its room, and its
@@ -21,6 +23,7 @@ from plan_kg import parsing
 from plan_kg.conditions import SAME_STEP, Condition
 from plan_kg.domains import room_index
 from plan_kg.errors import PlanKGError
+from plan_kg.goals import GOALS, goal_steps, graph_goal_steps
 from plan_kg.objects import APPROACH, VERB_FLOOR
 from plan_kg.options import Options, option
 from plan_kg.state import Parts, PlanState
@@ -28,8 +31,6 @@ from plan_kg.state import Parts, PlanState
 OBJECT_RELATIONS = ("UsedFor", "AtLocation", "CapableOf")  # whose tails name things the task uses
 POINTING_AT = ("UsedFor", "CapableOf")  # whose heads, pointing at the task, are what does it
 INCOMING = 20  # edges read into each seed
-GOALS = 2
-GOAL_FLOOR = 0.8  # least cosine of a goal step to the text it translates
 ROOM_MAJORITY = 2 / 3  # the share of the objects' votes a room needs to be the task's
 
 
@@ -38,6 +39,9 @@ class Settings(Options):
     objects: int = option(3, "The task's objects whose steps are candidates every step (0: none).")
     goal_steps: bool = option(True, "Find the step that achieves the task; the length stop waits for it.",
                               experiment=True)
+    graph_goals: bool = option(True, "Goal steps from the graph too: what its HasPrerequisite and HasSubevent edges "
+                               "say the task takes, on an object the task names (\"go to bed\": \"lie on bed\").",
+                               experiment=True)
 
     def check(self) -> None:
         if self.objects < 0:
@@ -55,6 +59,9 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         state.object_steps = list(dict.fromkeys(step for name in state.objects for step in vocabulary.steps_for(name)))
     if knowledge and s.goal_steps:
         state.goals = goal_steps(state, parts, settings.selection.threshold)
+        if s.graph_goals:
+            own = own_objects(state.base, state.entities, parts)
+            state.goals = [*state.goals, *graph_goal_steps(state, parts, settings.selection.threshold, own)][:GOALS]
     if settings.adaption.domain_hints and parts.domain.walked_rooms:
         state.room, state.room_votes = room_of_objects(state.objects, parts.domain.walked_rooms)
     condition = state.condition
@@ -122,29 +129,3 @@ def room_of_objects(objects: list[str], rooms: tuple[str, ...]) -> tuple[str | N
     if best is None or votes[best] < ROOM_MAJORITY * sum(votes.values()):
         return None, votes
     return best, votes
-
-
-def goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:
-    """The admissible steps that achieve the task, best first: the nearest to the task's words and its verb phrase,
-    at least ``GOAL_FLOOR`` similar, that say one of its words ("brush teeth" is no "eat toothbrush") and act on
-    one object (or none: "sleep") with a verb that says something
-    (not an approach, nor a verb the domain admits for nearly everything, unless the task itself says it: "wash
-    hands"). ConceptNet's last subevents are no goal: "turn off light" ends "turn on light" there."""
-    admissible, vocabulary = parts.admissible(), parts.objects()
-    assert admissible is not None
-    texts = list(dict.fromkeys(state.entities[:2]))
-    similarity = parts.translator.embed(texts) @ admissible.vectors.T
-    found: dict[str, float] = {}
-    for text, row in zip(texts, similarity, strict=True):
-        for i in row.argsort()[::-1]:
-            if row[i] < max(floor, GOAL_FLOOR):
-                break
-            step = admissible.steps[i]
-            said = set(step.replace("_", " ").split()) & set(text.split())  # it says a word of the task's
-            if not said or (vocabulary.object_of_step(step) is None and " " in step):
-                continue
-            verb = vocabulary.verb_of_step(step)
-            if f" {verb} " in f" {text} " or (verb not in APPROACH and not vocabulary.universal(verb)):
-                found.setdefault(step, float(row[i]))
-                break
-    return sorted(found, key=lambda step: -found[step])[:GOALS]
