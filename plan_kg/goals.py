@@ -1,5 +1,5 @@
-"""The goal steps of a task: the admissible steps that achieve it, which the length stop waits for and the
-consensus puts in a plan that lacks them (``plan_kg.stages.grounding``)."""
+"""The goal steps of a task: the admissible steps that achieve it (found in ``plan_kg.stages.grounding``), which the
+length stop waits for; and how the consensus puts a goal or required step into a plan that lacks it."""
 
 from plan_kg.objects import APPROACH
 from plan_kg.state import Parts, PlanState
@@ -35,20 +35,58 @@ def goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:
     return sorted(found, key=lambda step: -found[step])[:GOALS]
 
 
-def graph_goal_steps(state: PlanState, parts: Parts, floor: float, own: list[str]) -> list[str]:
+def graph_goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:
     """The steps the graph says the task takes (``GOAL_RELATIONS`` from one of its seeds), as admissible steps at
-    least ``floor`` similar, each on one of ``own``, the objects the task's own words name, with a verb that says
+    least ``floor`` similar, each on an object the task's own words name (``state.named``), with a verb that says
     something."""
     admissible, vocabulary = parts.admissible(), parts.objects()
     assert admissible is not None
     tails = list(dict.fromkeys(a.edge.tail for a in state.edges
                                if a.edge.relation in GOAL_RELATIONS and a.edge.head in state.seeds))
-    if not own or not tails:
+    if not state.named or not tails:
         return []
     found = []
     for match in admissible.match(tails):
         verb = vocabulary.verb_of_step(match.step)
-        if (match.score >= floor and vocabulary.object_of_step(match.step) in set(own) and verb not in APPROACH
+        if (match.score >= floor and vocabulary.object_of_step(match.step) in state.named and verb not in APPROACH
                 and not vocabulary.universal(verb) and match.step not in state.goals):
             found.append(match.step)
     return list(dict.fromkeys(found))
+
+
+def approached(steps: list[str], required: str, parts: Parts, most: int) -> list[str]:
+    """``steps`` with the approach to the required step's object ("find wall_clock") just before it, where no
+    earlier step acts on that object: "turn to wall_clock" as the first step has nothing to turn to. Within
+    ``most`` steps, the plan's last step giving way."""
+    vocabulary = parts.objects()
+    needed = vocabulary.object_of_step(required)
+    if not needed or required not in steps or vocabulary.verb_of_step(required) in APPROACH:
+        return steps
+    at = steps.index(required)
+    if any(vocabulary.object_of_step(step) == needed for step in steps[:at]):
+        return steps
+    approach = [step for step in vocabulary.steps_for(needed) if vocabulary.verb_of_step(step) in APPROACH]
+    if not approach:
+        return steps
+    placed = [*steps[:at], approach[-1], *steps[at:]]  # "find X" where the domain has it: its programs' way
+    if len(placed) <= most:
+        return placed
+    return placed[:most] if at + 1 < most else steps
+
+
+def with_required(steps: list[str], required: str, parts: Parts, most: int) -> list[str]:
+    """``steps`` with the required step after the last step on its object, or at the end after finding it; within
+    ``most`` steps, the plan's last steps giving way."""
+    vocabulary = parts.objects()
+    needed = vocabulary.object_of_step(required)
+    find = f"find {needed}"
+    for keep in range(len(steps), -1, -1):
+        kept = steps[:keep]
+        on_it = [i for i, step in enumerate(kept) if needed and vocabulary.object_of_step(step) == needed]
+        if on_it:
+            placed = [*kept[: on_it[-1] + 1], required, *kept[on_it[-1] + 1 :]]
+        else:
+            placed = [*kept, *([find] if needed and find in vocabulary.steps_for(needed) else []), required]
+        if len(placed) <= most:
+            return placed
+    return [required]

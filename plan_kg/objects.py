@@ -88,3 +88,16 @@ class DomainObjects:
                 best = int(similarity[row].argmax())
                 found[i] = self.names[best] if similarity[row, best] >= floor else None
         return found
+
+
+def with_named_objects(steps: list[str], names: list[str], vocabulary: DomainObjects, most: int) -> list[str]:
+    """``steps`` and, at the end, for each of ``names`` that no step names, finding it and its likeliest other verb
+    ("find iron", "grab iron"), where they fit in ``most`` steps: a plan for "Iron a shirt" uses the iron."""
+    said = {word for step in steps for word in step.split()}
+    added = []
+    for name in (name for name in names if name not in said):
+        offered = vocabulary.steps_for(name)
+        added += [step for step in offered if step.startswith("find ")]
+        added += [step for step in offered if vocabulary.verb_of_step(step) not in APPROACH][:1]
+    return [*steps, *added] if added and len(steps) + len(added) <= most else steps
+

@@ -46,6 +46,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-graph-goals": {"graph_goals": False},
     "object-consensus": {"keep_objects": True},  # not an ablation: the consensus rule measured, not kept
     "no-goal-in-plan": {"goal_in_plan": False},
+    "no-objects-in-plan": {"objects_in_plan": False},
     "no-topic": {"topic_weight": 0.0},
     "name-retrieval": {"graph_query": 0.0},
     "no-repair": {"repair": False},

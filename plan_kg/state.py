@@ -69,6 +69,7 @@ class PlanState:
     hints: list[str] = field(default_factory=list)  # knowledge_translation: P^_G, the admissible hints
     first: dict[str, list[str]] = field(default_factory=dict)  # knowledge_translation: step -> the steps before it
     last: list[str] = field(default_factory=list)  # knowledge_translation: the steps that end the task
+    named: list[str] = field(default_factory=list)  # grounding: the domain objects the task's own words name
     objects: list[str] = field(default_factory=list)  # grounding: the task's objects, as the domain names them
     object_steps: list[str] = field(default_factory=list)  # grounding: their steps, candidates every step
     goals: list[str] = field(default_factory=list)  # grounding: the steps that achieve the task
@@ -105,6 +106,7 @@ class PlanState:
             "admissible_prompt": self.hints,
             "first": self.first,
             "last": self.last,
+            "named": self.named,
             "objects": self.objects,
             "object_steps": self.object_steps,
             "goals": self.goals,

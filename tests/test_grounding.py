@@ -166,7 +166,8 @@ def test_a_composite_goal_is_planned_part_by_part_and_joined(knowledge_planner):
     from plan_kg.planner import Planner
 
     p = knowledge_planner
-    settings = p.settings.changed(p.selectors, consensus=False, goal_in_plan=False)  # the parts' openings alone
+    settings = p.settings.changed(p.selectors, consensus=False, goal_in_plan=False,
+                                  objects_in_plan=False)  # the parts' openings alone
     planner = Planner(DoneAtOnce(), p.translator, p.store, p.domain, p.selectors, p.operators, settings=settings)
     plan = planner.plan("Make coffee in the kitchen and wash the dishes in the kitchen")
     parts = plan.state.parts
@@ -183,8 +184,11 @@ def test_a_plan_that_holds_no_goal_step_gets_the_first(knowledge_planner):
     from plan_kg.planner import Planner
 
     p = knowledge_planner
-    for goal_in_plan, expected in ((True, ["find laptop", "switch on laptop"]), (False, [])):
-        settings = p.settings.changed(p.selectors, consensus=False, goal_in_plan=goal_in_plan)
+    # Without the goal step, the laptop the task names is still found and used (objects_in_plan).
+    for goal_in_plan, objects_in_plan, expected in ((True, True, ["find laptop", "switch on laptop"]),
+                                                    (False, True, ["find laptop", "grab laptop"]), (False, False, [])):
+        settings = p.settings.changed(p.selectors, consensus=False, goal_in_plan=goal_in_plan,
+                                      objects_in_plan=objects_in_plan)
         planner = Planner(DoneAtOnce(), p.translator, p.store, p.domain, p.selectors, p.operators, settings=settings)
         plan = planner.plan("Switch on the laptop")  # the mock model says "Done" at once
         assert plan.state.goals[0] == "switch on laptop" and plan.steps == expected

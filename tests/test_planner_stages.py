@@ -580,8 +580,8 @@ def test_a_composite_drops_a_parts_opening_walk_to_the_room_the_plan_is_in():
 def test_a_required_step_gets_the_approach_to_its_object_where_nothing_before_reaches_it():
     from types import SimpleNamespace
 
+    from plan_kg.goals import approached
     from plan_kg.objects import DomainObjects
-    from plan_kg.stages.consensus import approached
 
     names = ["wall_clock", "tv", "cup", "plate", "lamp"]
     steps = [f"{verb} {name}" for verb in ("walk to", "find", "turn to", "grab") for name in names]
@@ -596,6 +596,22 @@ def test_a_required_step_gets_the_approach_to_its_object_where_nothing_before_re
         "find tv", "turn to tv", "grab cup"]
     assert approached(["grab cup", "grab plate", "turn to tv"], "turn to tv", parts, 3) == [
         "grab cup", "grab plate", "turn to tv"]
+
+
+def test_an_object_the_task_names_and_the_plan_does_not_is_found_and_used_at_the_end():
+    from plan_kg.objects import DomainObjects, with_named_objects
+
+    held, switched = ["iron", "cup", "plate", "book", "pen"], ["iron", "tv", "lamp", "fan", "radio"]
+    names = sorted({*held, *switched, "bed", "sofa"})  # a verb is a phrase of five objects, and not of nearly all
+    steps = [f"{verb} {name}" for verb in ("walk to", "find") for name in names]
+    steps += [f"grab {name}" for name in held] + [f"switch on {name}" for name in switched]
+    programs = [Example("p", "x", ["Grab iron", "Grab cup", "Grab plate"])]  # grab: the verb used most
+    vocabulary = DomainObjects(steps, programs, None)
+    assert with_named_objects(["walk to tv", "switch on tv"], ["iron", "tv"], vocabulary, 20) == [
+        "walk to tv", "switch on tv", "find iron", "grab iron"]
+    assert with_named_objects(["grab cup", "put iron on cup"], ["iron", "cup"], vocabulary, 20) == [
+        "grab cup", "put iron on cup"]  # a step of two objects names the iron too
+    assert with_named_objects(["grab cup", "grab plate"], ["iron"], vocabulary, 3) == ["grab cup", "grab plate"]
 
 
 def test_in_a_free_text_domain_the_graph_chooses_the_article_that_keeps_to_the_tasks_topic():

@@ -4,8 +4,9 @@ free-text domain, ``topic_weight`` times its share of the task's subgraph words;
 that breaks the task's condition, or undoes a goal step (or, with ``keep_objects``, names none of the task's
 objects where the model's plan names one), may vote but not replace it. A required step the plan lacks goes in
 after its last step on its object, with the approach to the object where no earlier step acts on it ("find
-wall_clock" before "turn to wall_clock"); the first goal step goes in where the plan holds none of them. A plan an
-executor checked step by step is kept as it is.
+wall_clock" before "turn to wall_clock"); the first goal step goes in where the plan holds none of them; an object
+the task's own words name and no step names gets its approach and likeliest verb at the end. A plan an executor
+checked step by step is kept as it is.
 """
 
 from dataclasses import dataclass
@@ -13,8 +14,9 @@ from dataclasses import dataclass
 from plan_kg.consensus import agreement, most_agreed, overlap_f1, topic_share, topic_words
 from plan_kg.datasets import Example
 from plan_kg.errors import PlanKGError
+from plan_kg.goals import approached, with_required
 from plan_kg.knowledge import room_named
-from plan_kg.objects import APPROACH
+from plan_kg.objects import with_named_objects
 from plan_kg.options import Options, option
 from plan_kg.selectors import admissible_program
 from plan_kg.state import Consensus, Parts, PlanState
@@ -33,6 +35,8 @@ class Settings(Options):
                                 "plan that names one (measured, not kept: docs/results.md).", experiment=True)
     goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
                                 "last step on that object.", experiment=True)
+    objects_in_plan: bool = option(True, "A plan that names none of an object the task's own words name gets the "
+                                   "approach to it and its likeliest other verb at the end.", experiment=True)
     topic_weight: float = option(1.5, "In a free-text domain (WikiHow), weight of a candidate's share of the words "
                                  "of the task's subgraph, beside its agreement (0: agreement alone).", experiment=True)
 
@@ -59,6 +63,8 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         state.steps = approached(state.steps, state.required, parts, settings.selection.max_steps)
     if s.goal_in_plan and state.goals and not set(state.goals) & set(state.steps):
         state.steps = with_required(state.steps, state.goals[0], parts, settings.selection.max_steps)
+    if s.objects_in_plan:
+        state.steps = with_named_objects(state.steps, state.named, parts.objects(), settings.selection.max_steps)
     close = [(overlap_f1(state.steps, admissible_program(p, admissible, settings.selection.threshold)), p.task)
              for p in state.programs or []]
     if close and max(close)[0] >= FOLLOWS:
@@ -109,41 +115,3 @@ def follows(steps: list[str], state: PlanState, parts: Parts) -> bool:
         if rooms[:1] != [condition.place]:
             return False
     return not state.required or state.required in steps
-
-
-def approached(steps: list[str], required: str, parts: Parts, most: int) -> list[str]:
-    """``steps`` with the approach to the required step's object ("find wall_clock") just before it, where no
-    earlier step acts on that object: "turn to wall_clock" as the first step has nothing to turn to. Within
-    ``most`` steps, the plan's last step giving way."""
-    vocabulary = parts.objects()
-    needed = vocabulary.object_of_step(required)
-    if not needed or required not in steps or vocabulary.verb_of_step(required) in APPROACH:
-        return steps
-    at = steps.index(required)
-    if any(vocabulary.object_of_step(step) == needed for step in steps[:at]):
-        return steps
-    approach = [step for step in vocabulary.steps_for(needed) if vocabulary.verb_of_step(step) in APPROACH]
-    if not approach:
-        return steps
-    placed = [*steps[:at], approach[-1], *steps[at:]]  # "find X" where the domain has it: its programs' way
-    if len(placed) <= most:
-        return placed
-    return placed[:most] if at + 1 < most else steps
-
-
-def with_required(steps: list[str], required: str, parts: Parts, most: int) -> list[str]:
-    """``steps`` with the required step after the last step on its object, or at the end after finding it; within
-    ``most`` steps, the plan's last steps giving way."""
-    vocabulary = parts.objects()
-    needed = vocabulary.object_of_step(required)
-    find = f"find {needed}"
-    for keep in range(len(steps), -1, -1):
-        kept = steps[:keep]
-        on_it = [i for i, step in enumerate(kept) if needed and vocabulary.object_of_step(step) == needed]
-        if on_it:
-            placed = [*kept[: on_it[-1] + 1], required, *kept[on_it[-1] + 1 :]]
-        else:
-            placed = [*kept, *([find] if needed and find in vocabulary.steps_for(needed) else []), required]
-        if len(placed) <= most:
-            return placed
-    return [required]

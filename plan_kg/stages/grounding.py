@@ -54,14 +54,15 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     if admissible is None:
         return
     knowledge = settings.subgraph.knowledge and vocabulary.usable
+    if knowledge:
+        state.named = list(dict.fromkeys(own_objects(state.base, state.entities, parts)))
     if knowledge and s.objects:
         state.objects = task_objects(state, parts, s.objects, settings.adaption.cosine_threshold)
         state.object_steps = list(dict.fromkeys(step for name in state.objects for step in vocabulary.steps_for(name)))
     if knowledge and s.goal_steps:
         state.goals = goal_steps(state, parts, settings.selection.threshold)
         if s.graph_goals:
-            own = own_objects(state.base, state.entities, parts)
-            state.goals = [*state.goals, *graph_goal_steps(state, parts, settings.selection.threshold, own)][:GOALS]
+            state.goals = [*state.goals, *graph_goal_steps(state, parts, settings.selection.threshold)][:GOALS]
     if settings.adaption.domain_hints and parts.domain.walked_rooms:
         state.room, state.room_votes = room_of_objects(state.objects, parts.domain.walked_rooms)
     condition = state.condition
@@ -92,7 +93,7 @@ def task_objects(state: PlanState, parts: Parts, most: int, floor: float) -> lis
     if not vocabulary.usable:
         return []
     rooms = set(parts.domain.rooms)  # a room is where the task happens, not a thing it uses
-    own = own_objects(state.base, state.entities, parts)
+    own = state.named
     linked = [e.tail for e in state.subgraph if e.hop == 1 and e.relation in OBJECT_RELATIONS]
     if state.seeds:
         pointing = parts.store.incoming(state.seeds, relations=POINTING_AT, top_k=INCOMING)
