@@ -195,6 +195,10 @@ def test_a_plan_that_holds_no_goal_step_gets_the_first(knowledge_planner):
     short = Planner(DoneAtOnce(), p.translator, p.store, p.domain, p.selectors, p.operators,
                     settings=p.settings.changed(p.selectors, consensus=False, max_steps=1))
     assert short.plan("Switch on the laptop").steps == ["switch on laptop"]  # within max_steps, the goal first
+    # "Listen to music" names no object of the domain's: the graph's first (CapableOf(radio, play music)) is used.
+    music = Planner(DoneAtOnce(), p.translator, p.store, p.domain, p.selectors, p.operators,
+                    settings=p.settings.changed(p.selectors, consensus=False)).plan("Listen to music")
+    assert (music.state.named, music.state.objects[0], music.steps) == ([], "radio", ["find radio", "grab radio"])
 
 
 @pytest.mark.slow

@@ -5,8 +5,8 @@ that breaks the task's condition, or undoes a goal step (or, with ``keep_objects
 objects where the model's plan names one), may vote but not replace it. A required step the plan lacks goes in
 after its last step on its object, with the approach to the object where no earlier step acts on it ("find
 wall_clock" before "turn to wall_clock"); the first goal step goes in where the plan holds none of them; an object
-the task's own words name and no step names gets its approach and likeliest verb at the end. A plan an executor
-checked step by step is kept as it is.
+the task's own words name (or, where they name none, the graph's first) and no step names is found and used at the
+end. A plan an executor checked step by step is kept as it is.
 """
 
 from dataclasses import dataclass
@@ -35,8 +35,9 @@ class Settings(Options):
                                 "plan that names one (measured, not kept: docs/results.md).", experiment=True)
     goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
                                 "last step on that object.", experiment=True)
-    objects_in_plan: bool = option(True, "A plan that names none of an object the task's own words name gets the "
-                                   "approach to it and its likeliest other verb at the end.", experiment=True)
+    objects_in_plan: bool = option(True, "An object the task's own words name (where they name none, the graph's "
+                                   "first) that no step of the plan names is found and used at the end.",
+                                   experiment=True)
     topic_weight: float = option(1.5, "In a free-text domain (WikiHow), weight of a candidate's share of the words "
                                  "of the task's subgraph, beside its agreement (0: agreement alone).", experiment=True)
 
@@ -64,7 +65,8 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     if s.goal_in_plan and state.goals and not set(state.goals) & set(state.steps):
         state.steps = with_required(state.steps, state.goals[0], parts, settings.selection.max_steps)
     if s.objects_in_plan:
-        state.steps = with_named_objects(state.steps, state.named, parts.objects(), settings.selection.max_steps)
+        named = state.named or state.objects[:1]  # where the task names no object, the one the graph ranks first
+        state.steps = with_named_objects(state.steps, named, parts.objects(), settings.selection.max_steps)
     close = [(overlap_f1(state.steps, admissible_program(p, admissible, settings.selection.threshold)), p.task)
              for p in state.programs or []]
     if close and max(close)[0] >= FOLLOWS:
