@@ -100,4 +100,3 @@ def with_named_objects(steps: list[str], names: list[str], vocabulary: DomainObj
         added += [step for step in offered if step.startswith("find ")]
         added += [step for step in offered if vocabulary.verb_of_step(step) not in APPROACH][:1]
     return [*steps, *added] if added and len(steps) + len(added) <= most else steps
-
