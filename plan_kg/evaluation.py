@@ -332,7 +332,8 @@ def write_results(out: Path, options: Options, names, examples, records, metric_
                 writer.writerow([name, example.id, example.task,
                                  *(_cell(record["metrics"].get(m)) for m in metric_names),
                                  steps, record["seconds"], record["error"] or ""])
-    result = {"dataset": options.dataset, "setting": options.setting, "tasks": len(examples), "summary": summary}
+    result = {"dataset": options.dataset, "setting": options.setting, "unseen": options.unseen, "tasks": len(examples),
+              "summary": summary}
     (out / "summary.md").write_text(summary_markdown(result, metric_names), encoding="utf-8")
     return result
 
@@ -362,7 +363,8 @@ LEGEND = {
 
 def summary_markdown(result: dict, metric_names: list[str]) -> str:
     header = ["planner", *metric_names, "steps_mean", "tasks", "empty", "errors", "seconds", "seconds/task"]
-    lines = [f"# {result['dataset']}, {result['setting']}: {result['tasks']} tasks", "",
+    unseen = f", unseen {result['unseen']}" if result.get("unseen") is not None else ""  # the pool's setting too
+    lines = [f"# {result['dataset']}, {result['setting']}{unseen}: {result['tasks']} tasks", "",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for name, entry in result["summary"].items():
         per_task = entry["seconds"] / max(entry["tasks"] + entry["errors"], 1)

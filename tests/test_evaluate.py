@@ -51,6 +51,15 @@ def test_outputs_of_a_run(cli, data, tmp_path):
     assert "| planner | sbleu | rouge1_f1 |" in summary and "| nearest-task |" in summary
 
 
+def test_the_unseen_setting_is_named_in_the_summary(cli, data, tmp_path):
+    out = tmp_path / "out"
+    code, stdout, err = cli("evaluate", "--dataset", "robothow", "--data", data, "--planner", "nearest-task",
+                            "--unseen", "0.8", "--out", out, "--json", *FAST)
+    assert code == 0, err
+    assert json.loads(stdout)["unseen"] == 0.8
+    assert (out / "summary.md").read_text(encoding="utf-8").startswith("# robothow, original, unseen 0.8: 3 tasks")
+
+
 def test_a_rerun_skips_finished_tasks(cli, data, tmp_path):
     out = tmp_path / "out"
     args = ("evaluate", "--dataset", "robothow", "--data", data, "--planner", "nearest-task", "--out", out, *FAST)
