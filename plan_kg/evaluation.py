@@ -363,7 +363,7 @@ LEGEND = {
 
 def summary_markdown(result: dict, metric_names: list[str]) -> str:
     header = ["planner", *metric_names, "steps_mean", "tasks", "empty", "errors", "seconds", "seconds/task"]
-    unseen = f", unseen {result['unseen']}" if result.get("unseen") is not None else ""  # the pool's setting too
+    unseen = f", unseen {result['unseen']}" if result["unseen"] is not None else ""  # the pool's setting too
     lines = [f"# {result['dataset']}, {result['setting']}{unseen}: {result['tasks']} tasks", "",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for name, entry in result["summary"].items():
