@@ -113,14 +113,18 @@ class GraphStoreConformance:
         assert [e.weight for e in store.subgraph(["watch tv"], relations=["UsedFor"])] == [1.0]
 
     def test_find_concepts_exact_then_fallbacks(self, store):
-        store.import_edges(GRAPH + [Edge("cup", "AtLocation", "cupboard"), Edge("live room", "AtLocation", "house")])
-        assert store.find_concepts(["Watch  TV", "the cups", "Living Room", "a big couch", "xyzzy", ""]) == {
+        store.import_edges(GRAPH + [Edge("cup", "AtLocation", "cupboard"), Edge("live room", "AtLocation", "house"),
+                                    Edge("brush your tooth", "UsedFor", "clean tooth"), Edge("tooth", "UsedFor", "chew")])
+        texts = ["Watch  TV", "the cups", "Living Room", "a big couch", "xyzzy", "", "Brush my teeth", "teeth"]
+        assert store.find_concepts(texts) == {
             "Watch  TV": "watch tv",
             "the cups": "cup",
             "Living Room": "living room",  # exact wins over the lemmatised form
             "a big couch": "couch",  # the head noun
             "xyzzy": None,
             "": None,
+            "Brush my teeth": "brush your tooth",  # ConceptNet's "your" for "my", and an irregular plural
+            "teeth": "tooth",
         }
         store.clear()
         assert store.find_concepts(["Living Room"]) == {"Living Room": None}

@@ -4,6 +4,11 @@
 _DETERMINERS = frozenset(
     ("a", "an", "the", "my", "your", "his", "her", "its", "our", "their", "this", "that", "these", "those", "some")
 )
+# ConceptNet says a person's own things with "your" ("brush your tooth", "wash your face"): a task says "my".
+_POSSESSIVES = frozenset(("my", "his", "her", "our", "their"))
+# Plurals that no suffix rule undoes, as ConceptNet-100K lemmatises them ("brush your tooth").
+_IRREGULAR = {"teeth": "tooth", "feet": "foot", "mice": "mouse", "children": "child", "people": "person",
+              "men": "man", "women": "woman", "knives": "knife", "leaves": "leaf", "shelves": "shelf"}
 
 
 def normalize(text: str) -> str:
@@ -13,6 +18,8 @@ def normalize(text: str) -> str:
 
 def singular(word: str) -> str:
     """A naive English singular, good enough for a fallback lookup ("cups" -> "cup", "dishes" -> "dish")."""
+    if word in _IRREGULAR:
+        return _IRREGULAR[word]
     if len(word) > 4 and word.endswith("ies"):
         return word[:-3] + "y"
     if len(word) > 4 and word.endswith(("ches", "shes", "sses", "xes")):
@@ -35,7 +42,7 @@ def _verb_stems(word: str) -> list[str]:
 
 def candidates(text: str) -> list[str]:
     """The concept texts to try for ``text``, best first: exact, without determiners, singular, -ing stems,
-    the head noun (last word) and its singular."""
+    "your" for an inner possessive and its singular, the head noun (last word) and its singular."""
     exact = normalize(text)
     words = exact.split(" ")
     while len(words) > 1 and words[0] in _DETERMINERS:
@@ -44,6 +51,9 @@ def candidates(text: str) -> list[str]:
     found = [exact, " ".join(words), " ".join([*rest, singular(last)])]
     for index, word in enumerate(words):
         found.extend(" ".join([*words[:index], stem, *words[index + 1 :]]) for stem in _verb_stems(word))
+    yours = ["your" if word in _POSSESSIVES else word for word in words]
+    if yours != words:
+        found += [" ".join(yours), " ".join([*yours[:-1], singular(last)])]
     found += [last, singular(last)]  # English noun phrases put the head noun last
     return [candidate for index, candidate in enumerate(found) if candidate and candidate not in found[:index]]
 
