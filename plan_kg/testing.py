@@ -48,15 +48,24 @@ class GraphStoreConformance:
 
     def test_subgraph_semantics(self, store):
         assert store.import_edges(GRAPH).imported == len(GRAPH)
-        # hop 1: top 3 by weight, ties by relation then tail; hop 2 from the kept tails not yet visited.
+        # hop 1: 3 edges, the relations taking turns (each relation's best by weight, ties by tail; each turn by
+        # weight, ties by relation), so UsedFor's edge comes before AtLocation's second; hop 2 from the kept tails
+        # not yet visited ("relax" has none), top 3 by weight, ties by relation then tail.
         assert triples(store.subgraph(["Watch_TV"], hops=2, top_k=3)) == [
             ("watch tv", "HasPrerequisite", "turn on tv", 2.0, 1, "watch tv"),
             ("watch tv", "AtLocation", "bedroom", 1.0, 1, "watch tv"),
-            ("watch tv", "AtLocation", "living room", 1.0, 1, "watch tv"),
+            ("watch tv", "UsedFor", "relax", 1.0, 1, "watch tv"),
             ("turn on tv", "HasPrerequisite", "find remote", 3.0, 2, "watch tv"),
             ("bedroom", "AtLocation", "house", 2.0, 2, "watch tv"),
-            ("living room", "UsedFor", "watch tv", 1.5, 2, "watch tv"),
+            ("turn on tv", "AtLocation", "living room", 1.0, 2, "watch tv"),
         ]
+        # The same edges at hop 1 (the relations taking turns) and at hop 2 (the plain order).
+        store.import_edges([Edge("sofa", "UsedFor", "nap"), Edge("nap", "AtLocation", "couch"),
+                            Edge("nap", "AtLocation", "bed"), Edge("nap", "Causes", "rest")])
+        assert triples(store.subgraph(["nap"], top_k=2)) == [
+            ("nap", "AtLocation", "bed", 1.0, 1, "nap"), ("nap", "Causes", "rest", 1.0, 1, "nap")]
+        assert triples(store.subgraph(["sofa"], hops=2, top_k=2))[1:] == [
+            ("nap", "AtLocation", "bed", 1.0, 2, "sofa"), ("nap", "AtLocation", "couch", 1.0, 2, "sofa")]
         # The relation filter, min weight, and a third hop from the tails hop 2 reached first.
         assert triples(store.subgraph(["watch tv"], relations=["HasPrerequisite", "AtLocation"], hops=3, top_k=1)) == [
             ("watch tv", "HasPrerequisite", "turn on tv", 2.0, 1, "watch tv"),
@@ -114,7 +123,8 @@ class GraphStoreConformance:
 
     def test_find_concepts_exact_then_fallbacks(self, store):
         store.import_edges(GRAPH + [Edge("cup", "AtLocation", "cupboard"), Edge("live room", "AtLocation", "house"),
-                                    Edge("brush your tooth", "UsedFor", "clean tooth"), Edge("tooth", "UsedFor", "chew")])
+                                    Edge("brush your tooth", "UsedFor", "clean tooth"),
+                                    Edge("tooth", "UsedFor", "chew")])
         texts = ["Watch  TV", "the cups", "Living Room", "a big couch", "xyzzy", "", "Brush my teeth", "teeth"]
         assert store.find_concepts(texts) == {
             "Watch  TV": "watch tv",
@@ -160,5 +170,5 @@ class GraphStoreConformance:
         assert triples(store.subgraph(["watch tv"], hops=2, top_k=3))[:3] == [
             ("watch tv", "HasPrerequisite", "turn on tv", 2.0, 1, "watch tv"),
             ("watch tv", "AtLocation", "bedroom", 1.0, 1, "watch tv"),
-            ("watch tv", "AtLocation", "living room", 1.0, 1, "watch tv"),
+            ("watch tv", "UsedFor", "relax", 1.0, 1, "watch tv"),
         ]

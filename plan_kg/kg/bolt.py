@@ -206,9 +206,10 @@ class Neo4jStore:
         relations = list(dict.fromkeys(relations or []))
         published = self._published() if seeds else 0
 
-        def one_hop(frontier):
+        def one_hop(frontier, turns):
             records = self._read(
                 "subgraph_hop",
+                turns=turns,
                 published=published,
                 frontier=[concept_key(text) for text in frontier],
                 relations=relations,

@@ -147,14 +147,19 @@ class SqliteStore:
             else ""
         )
 
-        def one_hop(frontier):
-            # The frontier is at most top_k nodes, well under the parameter limit.
+        def one_hop(frontier, turns):
+            # The frontier is at most top_k nodes, well under the parameter limit. Each edge's turn: its place in its
+            # relation's ranking at hop 1 (the relations take turns), 0 at later hops (the plain order).
+            turn = "row_number() OVER (PARTITION BY e.relation ORDER BY e.weight DESC, t.text, h.text)"
+            turn = turn if turns else "0"
             sql = (
-                "SELECT h.text, r.name, t.text, e.weight FROM edge AS e "
-                "JOIN concept AS h ON h.id = e.head JOIN relation AS r ON r.id = e.relation "
+                "SELECT head, relation, tail, weight FROM (SELECT h.text AS head, r.name AS relation, "
+                f"t.text AS tail, e.weight AS weight, {turn} AS turn "
+                "FROM edge AS e JOIN concept AS h ON h.id = e.head JOIN relation AS r ON r.id = e.relation "
                 "JOIN concept AS t ON t.id = e.tail "
                 f"WHERE e.head IN (SELECT id FROM concept WHERE text IN ({', '.join('?' * len(frontier))})) "
-                f"{relation_filter} AND e.weight >= ? ORDER BY e.weight DESC, r.name, t.text, h.text LIMIT ?"
+                f"{relation_filter} AND e.weight >= ?) "
+                "ORDER BY turn, weight DESC, relation, tail, head LIMIT ?"
             )
             return self._db.execute(sql, (*frontier, *relations, min_weight, top_k)).fetchall()
 

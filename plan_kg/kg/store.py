@@ -8,6 +8,11 @@ Subgraph semantics, the same in every store (the conformance suite checks it):
   Hop 1's frontier is the seed. At each hop, among the edges whose head is in the frontier, whose relation is
   in ``relations`` (None or empty: every relation) and whose weight is >= ``min_weight``, the ``top_k`` with
   the highest weight are kept; ties are broken by relation, then tail, then head, ascending (code-point order).
+- At hop 1, the seed's own edges, the relations take turns: each relation's edges are ranked by weight, ties by
+  tail, then head; the hop keeps every relation's first, then every relation's second, ..., each turn ranked as
+  above. On a graph of equal weights (the starter graph) the cut would otherwise be alphabetical: "cat" has more
+  AtLocation edges than a hop keeps, and none of its CapableOf or UsedFor edges was read. Later hops keep the
+  plain order: taking turns there too brought in far-off edges ("cook" -> "cook food") and lost plan quality.
 - The next frontier is the kept edges' tails that this seed's expansion has not visited yet (the seed counts
   as visited). Edges into visited nodes can still be kept; they just lead nowhere new.
 - The result lists, seed by seed in the given order, hop 1's kept edges in rank order, then hop 2's, ...;
@@ -111,8 +116,8 @@ def normalized_rows(edges: Iterable) -> Iterator[tuple[str, str, str, float]]:
 
 
 def expand(seeds: list[str], hops: int, one_hop) -> list[Edge]:
-    """The breadth-first walk shared by the stores; ``one_hop(frontier) -> [(head, relation, tail, weight)]``
-    returns the kept edges of one hop in rank order."""
+    """The breadth-first walk shared by the stores; ``one_hop(frontier, turns) -> [(head, relation, tail,
+    weight)]`` returns the kept edges of one hop in rank order, the relations taking turns where ``turns``."""
     result: list[Edge] = []
     for seed in seeds:
         visited = {seed}
@@ -120,7 +125,7 @@ def expand(seeds: list[str], hops: int, one_hop) -> list[Edge]:
         for hop in range(1, hops + 1):
             if not frontier:
                 break
-            kept = one_hop(frontier)
+            kept = one_hop(frontier, hop == 1)
             result.extend(Edge(h, r, t, w, hop, seed) for h, r, t, w in kept)
             frontier = []
             for _, _, tail, _ in kept:
