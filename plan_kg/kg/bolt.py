@@ -208,8 +208,7 @@ class Neo4jStore:
 
         def one_hop(frontier, turns):
             records = self._read(
-                "subgraph_hop",
-                turns=turns,
+                "subgraph_first_hop" if turns else "subgraph_hop",
                 published=published,
                 frontier=[concept_key(text) for text in frontier],
                 relations=relations,

@@ -150,8 +150,8 @@ class SqliteStore:
         def one_hop(frontier, turns):
             # The frontier is at most top_k nodes, well under the parameter limit. Each edge's turn: its place in its
             # relation's ranking at hop 1 (the relations take turns), 0 at later hops (the plain order).
-            turn = "row_number() OVER (PARTITION BY e.relation ORDER BY e.weight DESC, t.text, h.text)"
-            turn = turn if turns else "0"
+            turn = "row_number() OVER (PARTITION BY e.relation ORDER BY e.weight DESC, t.text, h.text)" if turns \
+                else "0"
             sql = (
                 "SELECT head, relation, tail, weight FROM (SELECT h.text AS head, r.name AS relation, "
                 f"t.text AS tail, e.weight AS weight, {turn} AS turn "
