@@ -1,38 +1,54 @@
 """The goal steps of a task: the admissible steps that achieve it (found in ``plan_kg.stages.grounding``), which the
 length stop waits for; and how the consensus puts a goal or required step into a plan that lacks it."""
 
-from plan_kg.objects import APPROACH
+import numpy as np
+
+from plan_kg.objects import APPROACH, own_names
 from plan_kg.state import Parts, PlanState
 
 GOALS = 2
 GOAL_FLOOR = 0.8  # least cosine of a goal step to the text it translates
+# Verbs that only face, reach or watch a thing: no goal even on what the task names ("go to bed" is no "turn to bed").
+ATTENTION = ("turn to", "look at", "point at", "watch", "touch", "run to")
 GOAL_RELATIONS = ("HasPrerequisite", "HasSubevent")  # what doing the task takes; a last subevent undoes it
 
 
 def goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:
     """The admissible steps that achieve the task, best first: the nearest to the task's words and its verb phrase,
     at least ``GOAL_FLOOR`` similar, that say one of its words ("brush teeth" is no "eat toothbrush") and act on
-    one object (or none: "sleep") with a verb that says something
-    (not an approach, nor a verb the domain admits for nearly everything, unless the task itself says it: "wash
-    hands"). ConceptNet's last subevents are no goal: "turn off light" ends "turn on light" there."""
+    one object (or none: "sleep") with a verb that says something (``says_something``), on an object the task says
+    by name where one is that close. Where no verb says something, a verb the domain admits for nearly everything
+    will do (but no ``ATTENTION``), on an object the task names ("brush teeth": "wash teeth"). ConceptNet's last
+    subevents are no goal: "turn off light" ends "turn on light" there."""
     admissible, vocabulary = parts.admissible(), parts.objects()
     assert admissible is not None
     texts = list(dict.fromkeys(state.entities[:2]))
     similarity = parts.translator.embed(texts) @ admissible.vectors.T
+    said_names = {name for text in state.entities for name in own_names(text)}
     found: dict[str, float] = {}
     for text, row in zip(texts, similarity, strict=True):
-        for i in row.argsort()[::-1]:
-            if row[i] < max(floor, GOAL_FLOOR):
-                break
-            step = admissible.steps[i]
-            said = set(step.replace("_", " ").split()) & set(text.split())  # it says a word of the task's
-            if not said or (vocabulary.object_of_step(step) is None and " " in step):
-                continue
-            verb = vocabulary.verb_of_step(step)
-            if f" {verb} " in f" {text} " or (verb not in APPROACH and not vocabulary.universal(verb)):
-                found.setdefault(step, float(row[i]))
-                break
+        near = sorted(np.flatnonzero(row >= max(floor, GOAL_FLOOR)), key=lambda i: -row[i])
+        score = {admissible.steps[i]: float(row[i]) for i in near}
+        close = [step for step in score if set(step.replace("_", " ").split()) & set(text.split())
+                 and (vocabulary.object_of_step(step) is not None or " " not in step)]
+        achieving = [step for step in close if says_something(step, text, vocabulary)]
+        if not achieving and " " in text:  # a text that says what to do ("bed" alone says nothing)
+            achieving = [step for step in close if vocabulary.object_of_step(step) in said_names
+                         and vocabulary.verb_of_step(step) not in (*APPROACH, *ATTENTION)]
+        # The object the task says by name first: "turn off lights" is "switch off light", though the embedding
+        # puts "switch off lighting" nearer.
+        own = [step for step in achieving if vocabulary.object_of_step(step) in said_names]
+        if achieving:
+            best = (own or achieving)[0]
+            found.setdefault(best, score[best])
     return sorted(found, key=lambda step: -found[step])[:GOALS]
+
+
+def says_something(step: str, text: str, vocabulary) -> bool:
+    """Whether the step's verb says something of the task: the task says it, or it is no approach and no verb the
+    domain admits for nearly everything."""
+    verb = vocabulary.verb_of_step(step)
+    return f" {verb} " in f" {text} " or (verb not in APPROACH and not vocabulary.universal(verb))
 
 
 def graph_goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:

@@ -15,6 +15,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from plan_kg.kg.concepts import singular
+
 VERB_OBJECTS = 5
 APPROACH = ("walk to", "find")
 AFFORDANCES = 2  # verbs besides the approach offered for an object, the ones its domain uses most
@@ -73,12 +75,13 @@ class DomainObjects:
         return [f"{verb} {name}" for verb in [*APPROACH, *verbs[:AFFORDANCES]] if name in self.verbs.get(verb, ())]
 
     def objects_of(self, texts: Sequence[str], floor: float = OBJECT_FLOOR) -> list[str | None]:
-        """Each concept text as an object: its own name ("remote control" -> remote_control), else the name
-        nearest in meaning when at least ``floor`` similar ("vacuum" -> vacuum_cleaner), else None."""
+        """Each concept text as an object: its own name ("remote control" -> remote_control) or its singular's
+        ("lights" -> light), else the name nearest in meaning when at least ``floor`` similar ("vacuum" ->
+        vacuum_cleaner), else None."""
         if not texts or not self.names:
             return [None] * len(texts)
         known = set(self.names)
-        found: list[str | None] = [key if (key := "_".join(text.split())) in known else None for text in texts]
+        found = [next((name for name in own_names(text) if name in known), None) for text in texts]
         missing = [i for i, name in enumerate(found) if name is None]
         if missing:
             if self._vectors is None:
@@ -88,6 +91,13 @@ class DomainObjects:
                 best = int(similarity[row].argmax())
                 found[i] = self.names[best] if similarity[row, best] >= floor else None
         return found
+
+
+def own_names(text: str) -> list[str]:
+    """The object names a concept text says as it stands: its words joined, then with its last word singular (the
+    embedding puts "lights" nearer lighting than light)."""
+    words = text.split()
+    return ["_".join(words), "_".join([*words[:-1], singular(words[-1])])] if words else []
 
 
 def with_named_objects(steps: list[str], names: list[str], vocabulary: DomainObjects, most: int) -> list[str]:

@@ -39,6 +39,7 @@ def test_the_objects_of_a_domain_are_read_from_its_steps():
     assert vocabulary.steps_for("cup") == ["walk to cup", "find cup", "grab cup"]
     assert vocabulary.steps_for("iron")[:3] == ["walk to iron", "find iron", "grab iron"]  # grab: used most
     assert vocabulary.objects_of(["tv", "iron"]) == ["tv", "iron"]  # by name: nothing to embed
+    assert vocabulary.objects_of(["lamps", "cups"]) == ["lamp", "cup"]  # a plural by its singular's name
     sentences = DomainObjects(["boil four cups of water in a kettle", "let the tea cool, then pour it"], [],
                               NoTranslator())
     assert not sentences.usable  # WikiHow-like: no objects
@@ -72,6 +73,10 @@ def test_goal_steps_and_the_room_of_the_objects(knowledge_planner):
         goals = knowledge_planner.run(task, until="grounding").goals
         assert not any(goal.startswith(("walk to", "find", "turn to", "look at", "point at")) for goal in goals), goals
     assert knowledge_planner.run("Pick up phone", until="grounding").goals[0] == "grab phone"
+    # On the object the task says by name ("switch off lighting" is nearer in meaning), and, where no verb that
+    # says something is close, a verb the domain admits for everything, on what the task names.
+    assert knowledge_planner.run("Turn off the lights", until="grounding").goals[0] == "switch off light"
+    assert brush.goals[0] == "wash teeth"
 
 
 @pytest.mark.slow
