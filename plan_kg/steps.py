@@ -9,9 +9,9 @@ would repeat the last block of steps (A, B, A, B; the repeat is dropped), or com
 model that has gone round once goes round until ``max_steps``. With ``skip_loops`` (the planner's default) a
 step that would go round gives way to the next ranked one instead, and the plan stops on a loop only when
 every ranked step would go round. With ``skip_undo`` a step that undoes the one just taken (``undoes``: "switch
-off tv" right after "switch on tv") or a goal step of the task ("take off shoes" for "Put on my shoes") gives way
-to the next ranked one too. In a domain whose programs name each step once (``distinct``: WikiHow), a step
-already in the plan ends it.
+off tv" right after "switch on tv") or a goal step of the task (``undoes_goal``: "take off shoes" for "Put on my
+shoes", any thing switched the other way) gives way to the next ranked one too. In a domain whose programs name
+each step once (``distinct``: WikiHow), a step already in the plan ends it.
 """
 
 import time
@@ -21,13 +21,17 @@ from dataclasses import asdict, dataclass, field
 from plan_kg.protocols import Admissible, Backend, Scored, StepSelector
 from plan_kg.selectors import GenerateSelector, StepContext, build_prompt
 
-__all__ = ["StepLoopResult", "StepRecord", "build_prompt", "repeated_block", "write_plan"]
+__all__ = ["StepLoopResult", "StepRecord", "build_prompt", "repeated_block", "undoes_goal", "write_plan"]
 
 SHORTLIST_SHOWN = 8  # candidates kept in each step's trace
 # Actions and the actions that undo them, on the same object, as RobotHow names them. One undone at once leaves the
 # plan where it was: a step of the plan that does nothing.
 REVERSES = (("switch on", "switch off"), ("open", "close"), ("plug in", "plug out"), ("put on", "take off"),
             ("grab", "put back"))
+# No RobotHow program of a task to switch a thing on switches another thing off (4 of its 256 switch the same thing
+# off), and none of a task to switch off exists: where the task says which way ("turn off the lights"), a thing
+# switched the other way undoes it, whatever the thing.
+SWITCHES = ("switch on", "switch off")
 
 
 def repeated_block(steps: list[str]) -> int:
@@ -51,6 +55,15 @@ def undoes(previous: str, step: str) -> bool:
             if previous.startswith(done + " ") and step == undo + previous[len(done):]:
                 return True
     return False
+
+
+def undoes_goal(goal: str, step: str, task: str = "") -> bool:
+    """Whether ``step`` undoes a goal step of ``task``: reverses it on its object, or, where the task says which way
+    it switches, switches anything the other way ("switch on floor_lamp" for "Turn off the lights")."""
+    on, off = SWITCHES
+    said = set(task.lower().split())
+    return undoes(goal, step) or any(goal.startswith(done + " ") and step.startswith(undo + " ") and way in said
+                                     for done, undo, way in ((on, off, "on"), (off, on, "off")))
 
 
 def repair(step: str, steps: list[str], accept: Callable, repairs: Callable, depth: int = 2) -> str | None:
@@ -149,8 +162,8 @@ def write_plan(
             break
         ranked = choice.ranked
         if skip_undo:  # a step that undoes the last one, or what the task is for, gives way to the next candidate
-            undone = written.steps[-1:] + context.goals
-            ranked = [c for c in ranked if not any(undoes(step, c.step) for step in undone)] or ranked
+            ranked = [c for c in ranked if not any(undoes(step, c.step) for step in written.steps[-1:])
+                      and not any(undoes_goal(goal, c.step, task) for goal in context.goals)] or ranked
         if skip_loops:  # a step that would go round gives way to the next candidate
             ranked = [c for c in ranked if not goes_round(written.steps, c.step)]
             if not ranked:

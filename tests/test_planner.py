@@ -10,7 +10,7 @@ from conftest import DATA, run_plan_kg
 from plan_kg import get_planner, plugins
 from plan_kg.parsing import normalize_task
 from plan_kg.stages import STAGE_NAMES
-from plan_kg.steps import goes_round, undoes
+from plan_kg.steps import goes_round, undoes, undoes_goal
 
 pytestmark = pytest.mark.slow  # the packaged Gemma 3 270M plans every task here
 
@@ -45,8 +45,9 @@ def test_watch_tv_plan_is_admissible_and_grounded(planner):
         scores = [c["score"] for c in record.candidates]
         ranked = [c["step"] for c in record.candidates]
         assert record.step == written.steps[i] and scores == sorted(scores, reverse=True)
-        undone = written.steps[max(0, i - 1) : i] + state.goals
-        assert all(goes_round(written.steps[:i], step) or any(undoes(before, step) for before in undone)
+        last = written.steps[max(0, i - 1) : i]
+        assert all(goes_round(written.steps[:i], step) or any(undoes(before, step) for before in last)
+                   or any(undoes_goal(goal, step, state.base) for goal in state.goals)
                    for step in ranked[: ranked.index(record.step)])
     assert len(state.programs) == 3
     assert list(plan.timings) == [*STAGE_NAMES, "total"]

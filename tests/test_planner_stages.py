@@ -27,7 +27,7 @@ from plan_kg.knowledge import (
 from plan_kg.protocols import Choice, Scored
 from plan_kg.stages.exemplar_retrieval import opening_in
 from plan_kg.stages.knowledge_translation import step_order
-from plan_kg.steps import build_prompt, goes_round, repeated_block, undoes, write_plan
+from plan_kg.steps import build_prompt, goes_round, repeated_block, undoes, undoes_goal, write_plan
 from plan_kg.symbolic import structure
 from plan_kg.translate import AdmissibleSteps
 
@@ -256,6 +256,17 @@ def test_skip_undo_passes_over_a_step_that_undoes_the_last_one():
     shoes = [["find shoes"], ["take off shoes", "grab shoes"], ["put on shoes"]]
     kept = write_plan("Put on my shoes", None, None, [], selector=Ranks(shoes), skip_undo=True, goals=["put on shoes"])
     assert kept.steps == ["find shoes", "grab shoes", "put on shoes"]
+    # Where the task says which way it switches, a thing switched the other way undoes a goal step whatever the
+    # thing; other reverses only on its object.
+    assert undoes_goal("switch off light", "switch on floor_lamp", "Turn off the lights")
+    assert undoes_goal("switch on tv", "switch off lamp", "Switch on the TV")
+    assert not undoes_goal("switch off dishwasher", "switch on faucet", "Unload dishwasher")  # it says no way
+    assert not undoes_goal("open window", "close fridge", "Open the window")
+    assert not undoes_goal("switch on tv", "switch on lamp", "Switch on the TV")
+    lights = [["find floor_lamp"], ["switch on floor_lamp", "switch off light"]]
+    kept = write_plan("Turn off the lights", None, None, [], selector=Ranks(lights), skip_undo=True,
+                      goals=["switch off light"])
+    assert kept.steps == ["find floor_lamp", "switch off light"]
 
 
 def test_the_graphs_first_and_last_steps_as_admissible_steps(translator):

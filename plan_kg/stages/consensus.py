@@ -20,7 +20,7 @@ from plan_kg.objects import with_named_objects
 from plan_kg.options import Options, option
 from plan_kg.selectors import admissible_program
 from plan_kg.state import Consensus, Parts, PlanState
-from plan_kg.steps import undoes
+from plan_kg.steps import undoes_goal
 
 FOLLOWS = 0.8  # a plan's ROUGE-1 F1 with a retrieved program from which the plan says it follows that program
 
@@ -94,8 +94,8 @@ def choose(state: PlanState, settings, parts: Parts) -> None:
         scores = [score + s.topic_weight * share for score, share in zip(scores, topic, strict=True)]
     eligible = [i for i in range(len(candidates)) if i == 0 or follows(candidates[i], state, parts)]
     if settings.selection.skip_undo:  # nor one that undoes what the task is for ("take off shoes": "Put on my shoes")
-        eligible = [i for i in eligible
-                    if i == 0 or not any(undoes(goal, step) for goal in state.goals for step in candidates[i])]
+        eligible = [i for i in eligible if i == 0 or not any(undoes_goal(goal, step, state.base)
+                                                             for goal in state.goals for step in candidates[i])]
     if s.keep_objects and state.objects:  # each candidate: does it name one of the task's objects?
         vocabulary, objects = parts.objects(), set(state.objects)
         named = [any(vocabulary.object_of_step(step) in objects for step in plan) for plan in candidates]
