@@ -124,8 +124,10 @@ class GraphStoreConformance:
     def test_find_concepts_exact_then_fallbacks(self, store):
         store.import_edges(GRAPH + [Edge("cup", "AtLocation", "cupboard"), Edge("live room", "AtLocation", "house"),
                                     Edge("brush your tooth", "UsedFor", "clean tooth"),
-                                    Edge("tooth", "UsedFor", "chew")])
-        texts = ["Watch  TV", "the cups", "Living Room", "a big couch", "xyzzy", "", "Brush my teeth", "teeth"]
+                                    Edge("tooth", "UsedFor", "chew"),
+                                    Edge("make coffee", "HasSubevent", "pour coffee into coffee maker")])
+        texts = ["Watch  TV", "the cups", "Living Room", "a big couch", "xyzzy", "", "Brush my teeth", "teeth",
+                 "Make a cup of coffee"]
         assert store.find_concepts(texts) == {
             "Watch  TV": "watch tv",
             "the cups": "cup",
@@ -135,6 +137,7 @@ class GraphStoreConformance:
             "": None,
             "Brush my teeth": "brush your tooth",  # ConceptNet's "your" for "my", and an irregular plural
             "teeth": "tooth",
+            "Make a cup of coffee": "make coffee",  # a measure of a thing is the thing
         }
         store.clear()
         assert store.find_concepts(["Living Room"]) == {"Living Room": None}

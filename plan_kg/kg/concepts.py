@@ -42,7 +42,8 @@ def _verb_stems(word: str) -> list[str]:
 
 def candidates(text: str) -> list[str]:
     """The concept texts to try for ``text``, best first: exact, without determiners, singular, -ing stems,
-    "your" for an inner possessive and its singular, the head noun (last word) and its singular."""
+    "your" for an inner possessive and its singular, the phrase less an inner measure ("a cup of"), the head noun
+    (last word) and its singular."""
     exact = normalize(text)
     words = exact.split(" ")
     while len(words) > 1 and words[0] in _DETERMINERS:
@@ -54,6 +55,9 @@ def candidates(text: str) -> list[str]:
     yours = ["your" if word in _POSSESSIVES else word for word in words]
     if yours != words:
         found += [" ".join(yours), " ".join([*yours[:-1], singular(last)])]
+    for index in range(1, len(words) - 3):  # a measure of a thing is the thing: "make a cup of coffee" -> make coffee
+        if words[index] in ("a", "an") and words[index + 2] == "of":
+            found.append(" ".join([*words[:index], *words[index + 3 :]]))
     found += [last, singular(last)]  # English noun phrases put the head noun last
     return [candidate for index, candidate in enumerate(found) if candidate and candidate not in found[:index]]
 
