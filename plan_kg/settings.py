@@ -44,7 +44,6 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no-task-objects": {"objects": 0},
     "no-goal-steps": {"goal_steps": False},
     "no-graph-goals": {"graph_goals": False},
-    "no-goal-consensus": {"keep_goals": False},
     "object-consensus": {"keep_objects": True},  # not an ablation: the consensus rule measured, not kept
     "no-goal-in-plan": {"goal_in_plan": False},
     "no-objects-in-plan": {"objects_in_plan": False},

@@ -1,9 +1,8 @@
 """Stage ``consensus``: of the model's plan and the retrieved programs (as admissible steps), the plan is the one
 with the highest mean ROUGE-1 F1 against the other candidates and the voters (``plan_kg.consensus``), plus, in a
 free-text domain, ``topic_weight`` times its share of the task's subgraph words; the model's wins a tie. A program
-that breaks the task's condition, undoes a goal step, or holds none of the goal steps where the model's plan holds
-one (or, with ``keep_objects``, names none of the task's objects where the model's plan names one), may vote but
-not replace it. A required step the plan lacks goes in
+that breaks the task's condition, or undoes a goal step (or, with ``keep_objects``, names none of the task's
+objects where the model's plan names one), may vote but not replace it. A required step the plan lacks goes in
 after its last step on its object, with the approach to the object where no earlier step acts on it ("find
 wall_clock" before "turn to wall_clock"); the first goal step goes in where the plan holds none of them; an object
 the task's own words name (or, where they name none, the graph's first) and no step names is found and used at the
@@ -34,8 +33,6 @@ class Settings(Options):
                          "the prompt).")
     keep_objects: bool = option(False, "A retrieved program that names none of the task's objects cannot replace a "
                                 "plan that names one (measured, not kept: docs/results.md).", experiment=True)
-    keep_goals: bool = option(True, "A retrieved program that holds none of the task's goal steps cannot replace a "
-                              "plan that holds one.", experiment=True)
     goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
                                 "last step on that object.", experiment=True)
     objects_in_plan: bool = option(True, "An object the task's own words name (where they name none, the graph's "
@@ -80,7 +77,6 @@ def run(state: PlanState, settings, parts: Parts) -> None:
 def choose(state: PlanState, settings, parts: Parts) -> None:
     """The candidate that agrees most with the others and the voters, among those that may replace the model's
     plan: one that breaks the task's condition may not, nor (``skip_undo``) one that undoes a goal step, nor (with
-    ``keep_goals``) one that holds none of the goal steps where the model's plan holds one, nor (with
     ``keep_objects``) one that names none of the task's objects where the model's plan names one."""
     s: Settings = settings.consensus
     admissible = parts.admissible()
@@ -100,9 +96,6 @@ def choose(state: PlanState, settings, parts: Parts) -> None:
     if settings.selection.skip_undo:  # nor one that undoes what the task is for ("take off shoes": "Put on my shoes")
         eligible = [i for i in eligible if i == 0 or not any(undoes_goal(goal, step, state.base)
                                                              for goal in state.goals for step in candidates[i])]
-    if s.keep_goals and state.goals:  # "Clean"'s program (wipe computer) is no plan to "Brush my teeth" (wash teeth)
-        holds = [bool(set(plan) & set(state.goals)) for plan in candidates]
-        eligible = [i for i in eligible if i == 0 or holds[i] or not holds[0]]
     if s.keep_objects and state.objects:  # each candidate: does it name one of the task's objects?
         vocabulary, objects = parts.objects(), set(state.objects)
         named = [any(vocabulary.object_of_step(step) in objects for step in plan) for plan in candidates]
