@@ -10,8 +10,9 @@ model that has gone round once goes round until ``max_steps``. With ``skip_loops
 step that would go round gives way to the next ranked one instead, and the plan stops on a loop only when
 every ranked step would go round. With ``skip_undo`` a step that undoes the one just taken (``undoes``: "switch
 off tv" right after "switch on tv") or a goal step of the task (``undoes_goal``: "take off shoes" for "Put on my
-shoes", any thing switched the other way) gives way to the next ranked one too. In a domain whose programs name
-each step once (``distinct``: WikiHow), a step already in the plan ends it.
+shoes"; where the task says which way it switches, any thing switched the other way) gives way to the next ranked
+one too. In a domain whose programs name each step once (``distinct``: WikiHow), a step already in the plan ends
+it.
 """
 
 import time
