@@ -58,7 +58,7 @@ def undoes(previous: str, step: str) -> bool:
     return False
 
 
-def undoes_goal(goal: str, step: str, task: str = "") -> bool:
+def undoes_goal(goal: str, step: str, task: str) -> bool:
     """Whether ``step`` undoes a goal step of ``task``: reverses it on its object, or, where the task says which way
     it switches, switches anything the other way ("switch on floor_lamp" for "Turn off the lights")."""
     on, off = SWITCHES
