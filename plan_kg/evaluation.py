@@ -33,6 +33,7 @@ class Options:
     ablations: list[str] = field(default_factory=list)
     metrics: list[str] = field(default_factory=lambda: list(METRICS))
     limit: int | None = None
+    skip: int = 0  # tasks left out at the start
     seed: int = 0
     constructed: bool = False  # build the counterfactual tasks with the seed instead of the shipped ones
     backend: str | None = None
@@ -168,7 +169,7 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
 
         Settings.resolve(plugins.step_selectors(), **options.settings)
     metrics = {name: plugins.metric(name) for name in options.metrics}
-    examples = select_tasks(dataset, options.setting, options.seed, options.constructed)[: options.limit]
+    examples = select_tasks(dataset, options.setting, options.seed, options.constructed)[options.skip : options.limit]
     out = Path(options.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {"dataset": options.dataset, "data_dir": str(dataset.data_dir), "setting": options.setting,

@@ -77,6 +77,17 @@ def test_a_rerun_skips_finished_tasks(cli, data, tmp_path):
     assert json.loads(stdout)["summary"]["nearest-task"]["tasks"] == 3
 
 
+def test_skip_leaves_out_the_first_tasks_but_not_their_programs(cli, data, tmp_path):
+    out = tmp_path / "out"
+    code, stdout, err = cli("evaluate", "--dataset", "robothow", "--data", data, "--planner", "nearest-task",
+                            "--skip", "1", "--limit", "2", "--out", out, "--json", *FAST)
+    assert code == 0, err
+    plans = read_plans(out)
+    assert [r["task"] for r in plans] == ["Get milk"]
+    assert plans[0]["trace"]["nearest_task"] == "Watch TV"  # the first task's programs stay in the pool
+    assert json.loads(stdout)["tasks"] == 1
+
+
 def test_an_error_on_one_task_is_recorded_and_the_run_goes_on(cli, tmp_path):
     # The pool holds "Watch TV" alone: nearest-task has no other task to offer for it.
     data = write_layout(tmp_path / "data", TASKS[:2], PROGRAMS[:1])
@@ -133,6 +144,8 @@ def test_robothow_rows_with_every_metric(cli, tmp_path):
         (("--dataset", "robothow", "--setting", "sideways"), "unknown setting 'sideways'"),
         (("--dataset", "robothow", "--limit", "0"), "--limit must be at least 1"),
         (("--dataset", "robothow", "--jobs", "0"), "--jobs must be at least 1"),
+        (("--dataset", "robothow", "--skip", "-1"), "--skip must be 0 or more"),
+        (("--dataset", "robothow", "--skip", "2", "--limit", "2"), "--skip must be less than --limit"),
     ],
 )
 def test_bad_input_is_one_error_line(cli, data, tmp_path, args, message):

@@ -25,6 +25,8 @@ def evaluate(
         "--ablation", help=f"Adds planner plan-NAME, repeatable: {', '.join(ABLATIONS)}.")] = None,
     metric: Annotated[list[str] | None, typer.Option("--metric", help="A metric; repeat (default: all five).")] = None,
     limit: int = typer.Option(None, help="Only the first N tasks."),
+    skip: int = typer.Option(0, help="Leave out the first N tasks (with --limit: tasks N+1 to LIMIT), to split a "
+                             "long run or finish one begun elsewhere; the pool stays the whole dataset's."),
     seed: int = typer.Option(0, help="Seed of the sampling planners (llmap) and of constructed counterfactual "
                              "tasks; the greedy ones (plan and its ablations, vanilla, chain) plan alike "
                              "whatever the seed."),
@@ -49,12 +51,16 @@ def evaluate(
 
     if limit is not None and limit < 1:
         raise PlanKGError("--limit must be at least 1")
+    if skip < 0:
+        raise PlanKGError("--skip must be 0 or more")
+    if limit is not None and skip >= limit:
+        raise PlanKGError("--skip must be less than --limit")
     if jobs < 1:
         raise PlanKGError("--jobs must be at least 1")
     if unseen is not None and not 0 < unseen <= 1:
         raise PlanKGError("--unseen must be a cosine in (0, 1]")
     settings, backend_options = split_options(option)
-    options = Options(dataset=dataset, out=out, data_dir=data, setting=setting, limit=limit, seed=seed,
+    options = Options(dataset=dataset, out=out, data_dir=data, setting=setting, limit=limit, skip=skip, seed=seed,
                       constructed=constructed, backend=backend, model=model, jobs=jobs, unseen=unseen,
                       settings=settings, backend_options=backend_options)
     if planner:
