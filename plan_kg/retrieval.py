@@ -18,7 +18,7 @@ from plan_kg.translate import cached_embeddings
 
 E = TypeVar("E", bound=Example)  # chain-of-thought exemplars are pooled too
 RETRIEVE_BY = ("task", "program")
-PICKS = ("first", "medoid", "hints")  # which of a task's programs the pool offers
+PICKS = ("first", "medoid")  # which of a task's programs the pool offers
 
 
 def check_retrieve_by(by: str) -> None:
@@ -49,7 +49,7 @@ class Pool(Generic[E]):
         self._medoids: dict[str, E] = {}
 
     def nearest(self, example: Example, k: int = 1, exclude_own: bool = True, by: str = "task",
-                pick: str = "first", about: str = "", weight: float = 0.0, prefer: Sequence[str] = ()) -> list[E]:
+                pick: str = "first", about: str = "", weight: float = 0.0) -> list[E]:
         """The program of each of the ``k`` tasks most similar to ``example.task``: never its own (nor those it
         was made from) unless ``exclude_own`` is off, as for a user's task. ``by`` "task" compares the task with
         the pool's task names, "program" with each task's program text (name and steps). ``about`` (the graph's
@@ -74,8 +74,7 @@ class Pool(Generic[E]):
             if exclude_own and self.unseen is not None:
                 programs = [p for p in programs if not near_copy(p.steps, example.steps)]
             if programs:
-                found.append(self.medoid(task, programs) if pick == "medoid"
-                             else closest(programs, prefer) if pick == "hints" else programs[0])
+                found.append(self.medoid(task, programs) if pick == "medoid" else programs[0])
             if len(found) == k:
                 break
         return found
@@ -112,14 +111,6 @@ class Pool(Generic[E]):
             if program.steps != example.steps:
                 return program.steps
         return None
-
-
-def closest(programs: list[E], prefer: Sequence[str]) -> E:
-    """The program whose words agree most with ``prefer`` (the graph's hints for the task); the first wins a tie."""
-    if len(programs) < 2 or not prefer:
-        return programs[0]
-    overlaps = [overlap_f1(list(p.steps), list(prefer)) for p in programs]
-    return programs[overlaps.index(max(overlaps))]
 
 
 NEAR_COPY = 0.9  # ROUGE-1 F1 of a program's words with the reference at which it counts as a copy of it

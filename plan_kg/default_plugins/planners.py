@@ -31,11 +31,9 @@ def plan(context, changes: dict | None = None, scene_only: bool = False):
     def run_plan(example: Example) -> dict:
         # The pool without the task under test (nor those a variant was made from), most similar last, as the
         # planner retrieves: for the task, or for each part of a composite one.
-        def retriever(text: str, k: int, by: str, pick: str, about: str, weight: float,
-                      prefer: tuple[str, ...]) -> list[Example]:
+        def retriever(text: str, k: int, by: str, pick: str, about: str, weight: float) -> list[Example]:
             query = replace(example, task=text, sources=example.source_tasks)
-            return context.pool().nearest(query, k, by=by, pick=pick, about=about, weight=weight,
-                                          prefer=prefer)[::-1]
+            return context.pool().nearest(query, k, by=by, pick=pick, about=about, weight=weight)[::-1]
 
         # With the simulator, each step runs in the task's environment, the one the metrics judge in.
         task_scene = planner.settings.execution.execute and not scene_only

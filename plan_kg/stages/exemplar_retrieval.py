@@ -42,13 +42,13 @@ class Settings(Options):
 
 
 def nearest(parts: Parts, task: str, k: int, by: str, pick: str = "first", about: str = "",
-            weight: float = 0.0, prefer: tuple[str, ...] = ()) -> list[Example]:
+            weight: float = 0.0) -> list[Example]:
     """The programs of the ``k`` tasks of the domain's pool most similar to ``task`` (and ``about``, with
     ``weight``), most similar last."""
     if not k or not parts.domain.programs:
         return []
     return parts.pool().nearest(Example("task", task, []), k, exclude_own=False, by=by, pick=pick, about=about,
-                                weight=weight, prefer=prefer)[::-1]
+                                weight=weight)[::-1]
 
 
 def graph_words(state: PlanState) -> str:
@@ -88,11 +88,11 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         # Only where the domain's steps name objects: WikiHow's sentences share a word with the edges' tails
         # ("create art") more than a task (its first 100 tasks: ROUGE-1 0.198 with them, 0.205 without).
         state.about = graph_words(state) if s.graph_query and parts.objects().usable else ""
-        state.programs = (retrieve(task, s.retrieve, s.retrieve_by, s.representative, state.about, s.graph_query,
-                                   tuple(state.hints)) if s.retrieve else [])
+        state.programs = (retrieve(task, s.retrieve, s.retrieve_by, s.representative, state.about, s.graph_query)
+                          if s.retrieve else [])
     if state.voters is None:
         voting = settings.consensus.voting
-        state.voters = retrieve(task, voting, "program", s.representative, "", 0.0, ()) if voting else []
+        state.voters = retrieve(task, voting, "program", s.representative, "", 0.0) if voting else []
     in_prompt = {program.task for program in state.programs}
     state.voters = [voter for voter in state.voters if voter.task not in in_prompt]
     room, rooms = state.room, parts.domain.rooms
