@@ -17,7 +17,6 @@ from plan_kg.state import Parts, PlanState
 class Settings(Options):
     knowledge: bool = option(True, "Use the knowledge graph at all.", experiment=True)
     hops: int = option(3, "Hops of the subgraph around each seed concept, 1 to 3.")
-    first_hop: int = option(RETRIEVAL_WIDTH, "Edges read at hop 1, the seed's own.")
 
     def check(self) -> None:
         if not 1 <= self.hops <= 3:
@@ -35,8 +34,3 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         return
     state.subgraph = parts.store.subgraph(state.seeds, relations=HOUSEHOLD_RELATIONS, hops=s.hops,
                                           top_k=RETRIEVAL_WIDTH)
-    if s.first_hop > RETRIEVAL_WIDTH:
-        wide = [parts.store.subgraph([seed], relations=HOUSEHOLD_RELATIONS, hops=1, top_k=s.first_hop)
-                for seed in state.seeds]
-        later = {seed: [e for e in state.subgraph if e.seed == seed and e.hop > 1] for seed in state.seeds}
-        state.subgraph = [e for seed, first in zip(state.seeds, wide) for e in [*first, *later[seed]]]
