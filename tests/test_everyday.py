@@ -1,9 +1,11 @@
-"""The everyday task set (benchmarks/everyday.json) and its check: every step it names is admissible, and the
-check passes and fails the plans it should."""
+"""The everyday task sets (benchmarks/everyday.json, everyday-2.json) and their check: every step they name is
+admissible, no task is a pool task or in both sets, and the check passes and fails the plans it should."""
 
 import importlib.util
 import json
 from pathlib import Path
+
+import pytest
 
 from plan_kg import plugins
 
@@ -13,9 +15,14 @@ everyday = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(everyday)
 
 
-def test_every_step_the_set_names_is_a_robothow_action():
+def read(name: str) -> list[dict]:
+    return json.loads((ROOT / "benchmarks" / name).read_text(encoding="utf-8"))["tasks"]
+
+
+@pytest.mark.parametrize("name", ["everyday.json", "everyday-2.json"])
+def test_every_step_the_set_names_is_a_robothow_action(name):
     steps = set(plugins.domain("robothow").steps)
-    tasks = json.loads((ROOT / "benchmarks" / "everyday.json").read_text(encoding="utf-8"))["tasks"]
+    tasks = read(name)
     assert len(tasks) >= 20
     named = [step for task in tasks for group in task["all"] for step in group] + \
         [step for task in tasks for step in task["none"]]
@@ -23,6 +30,12 @@ def test_every_step_the_set_names_is_a_robothow_action():
     # None of them is a task of the pool the planner retrieves from.
     pool = {program.task.lower() for program in plugins.domain("robothow").programs}
     assert [task["task"] for task in tasks if task["task"].lower() in pool] == []
+    assert all(group for task in tasks for group in task["all"])  # an empty group could never pass
+
+
+def test_the_second_set_shares_no_task_with_the_first():
+    first = {task["task"].lower() for task in read("everyday.json")}
+    assert [task["task"] for task in read("everyday-2.json") if task["task"].lower() in first] == []
 
 
 def test_the_check_names_what_a_plan_misses():
