@@ -25,19 +25,25 @@ def goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:
     texts = list(dict.fromkeys(state.entities[:2]))
     similarity = parts.translator.embed(texts) @ admissible.vectors.T
     said_names = {name for text in state.entities for name in own_names(text)}
+
+    def moves_named(step: str) -> bool:  # "put milk in fridge" for "put the milk in the fridge": both said
+        moved = vocabulary.objects_of_move(step)
+        return moved is not None and set(moved) <= said_names
+
     found: dict[str, float] = {}
     for text, row in zip(texts, similarity, strict=True):
         near = sorted(np.flatnonzero(row >= max(floor, GOAL_FLOOR)), key=lambda i: -row[i])
         score = {admissible.steps[i]: float(row[i]) for i in near}
         close = [step for step in score if set(step.replace("_", " ").split()) & set(text.split())
-                 and (vocabulary.object_of_step(step) is not None or " " not in step)]
+                 and (vocabulary.object_of_step(step) is not None or " " not in step or moves_named(step))
+                 and says_its_particle(vocabulary.verb_of_step(step), text, vocabulary)]
         achieving = [step for step in close if says_something(step, text, vocabulary)]
         if not achieving and " " in text:  # a text that says what to do ("bed" alone says nothing)
             achieving = [step for step in close if vocabulary.object_of_step(step) in said_names
                          and vocabulary.verb_of_step(step) not in (*APPROACH, *ATTENTION)]
         # The object the task says by name first: "turn off lights" is "switch off light", though the embedding
         # puts "switch off lighting" nearer.
-        own = [step for step in achieving if vocabulary.object_of_step(step) in said_names]
+        own = [step for step in achieving if vocabulary.object_of_step(step) in said_names or moves_named(step)]
         if achieving:
             best = (own or achieving)[0]
             found.setdefault(best, score[best])
@@ -49,6 +55,17 @@ def says_something(step: str, text: str, vocabulary) -> bool:
     domain admits for nearly everything."""
     verb = vocabulary.verb_of_step(step)
     return f" {verb} " in f" {text} " or (verb not in APPROACH and not vocabulary.universal(verb))
+
+
+def says_its_particle(verb: str, text: str, vocabulary) -> bool:
+    """Whether a task that says a verb the domain has with several particles ("put back", "put on") says this
+    one's too: "put shoes in shoe rack" is no "put on shoes", "put the milk in the fridge" no "put back milk". A
+    verb with no rival ("sit on": "sit in chair") needs none, nor one the task does not say ("light a candle":
+    "switch on candle")."""
+    head, _, particle = verb.partition(" ")
+    words = text.split()
+    rivals = [other for other in vocabulary.verbs if other != verb and other.split(" ", 1)[0] == head]
+    return not particle or not rivals or head not in words or particle in words
 
 
 def graph_goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:
@@ -72,22 +89,28 @@ def graph_goal_steps(state: PlanState, parts: Parts, floor: float) -> list[str]:
 
 def approached(steps: list[str], required: str, parts: Parts, most: int) -> list[str]:
     """``steps`` with the approach to the required step's object ("find wall_clock") just before it, where no
-    earlier step acts on that object: "turn to wall_clock" as the first step has nothing to turn to. Within
-    ``most`` steps, the plan's last step giving way."""
+    earlier step acts on that object: "turn to wall_clock" as the first step has nothing to turn to. A step that
+    moves one thing to another ("put milk in fridge") has the thing found and grabbed, and the other found, where
+    no earlier step acts on them. Within ``most`` steps, the plan's last step giving way."""
     vocabulary = parts.objects()
-    needed = vocabulary.object_of_step(required)
-    if not needed or required not in steps or vocabulary.verb_of_step(required) in APPROACH:
+    if required not in steps or vocabulary.verb_of_step(required) in APPROACH:
         return steps
+    moved = vocabulary.objects_of_move(required)
+    needs = [(moved[0], True), (moved[1], False)] if moved else [(vocabulary.object_of_step(required), False)]
     at = steps.index(required)
-    if any(vocabulary.object_of_step(step) == needed for step in steps[:at]):
-        return steps
-    approach = [step for step in vocabulary.steps_for(needed) if vocabulary.verb_of_step(step) in APPROACH]
+    approach = []
+    for name, held in needs:
+        if not name or any(vocabulary.object_of_step(step) == name for step in steps[:at]):
+            continue
+        # "find X" where the domain has it: its programs' way
+        approach += [step for step in vocabulary.steps_for(name) if vocabulary.verb_of_step(step) in APPROACH][-1:]
+        approach += [f"grab {name}"] if held and name in vocabulary.verbs.get("grab", ()) else []
     if not approach:
         return steps
-    placed = [*steps[:at], approach[-1], *steps[at:]]  # "find X" where the domain has it: its programs' way
+    placed = [*steps[:at], *approach, *steps[at:]]
     if len(placed) <= most:
         return placed
-    return placed[:most] if at + 1 < most else steps
+    return placed[:most] if at + len(approach) < most else steps
 
 
 def with_required(steps: list[str], required: str, parts: Parts, most: int) -> list[str]:

@@ -68,6 +68,14 @@ class DomainObjects:
         phrase, _, name = step.rpartition(" ")
         return name if phrase in self.verbs and name in self.verbs[phrase] else None
 
+    def objects_of_move(self, step: str) -> tuple[str, str] | None:
+        """The two objects of a step that moves one thing to another ("put milk in fridge", "pour water into
+        kettle"), if it is one."""
+        words = step.split()
+        if len(words) == 4 and words[1] != words[3] and words[1] in self.steps_of and words[3] in self.steps_of:
+            return words[1], words[3]
+        return None
+
     def steps_for(self, name: str) -> list[str]:
         """The approach to ``name`` and its likeliest other verbs, as admissible steps."""
         verbs = [v for v in self.steps_of.get(name, []) if v not in APPROACH and not self.universal(v)]

@@ -90,6 +90,16 @@ def test_the_graph_says_what_the_task_takes_as_a_goal_step(knowledge_planner):
 
 
 @pytest.mark.slow
+def test_a_goal_step_says_the_tasks_particle_and_may_move_what_the_task_names(knowledge_planner):
+    # "put" has several particles in RobotHow ("put back", "put on"): a task that says "put" but not "on" is no
+    # "put on shoes"; where it names both things, the step that moves one to the other is its goal.
+    assert knowledge_planner.run("Put shoes in shoe rack", until="grounding").goals == ["put shoes on shoe_rack"]
+    assert knowledge_planner.run("Put the milk in the fridge", until="grounding").goals[0] == "put milk in fridge"
+    # A task that does not say the verb needs no particle: "light" is "switch on".
+    assert knowledge_planner.run("Light a candle", until="grounding").goals == ["switch on candle"]
+
+
+@pytest.mark.slow
 def test_without_the_graph_no_objects_no_goals_but_the_condition_holds(knowledge_planner):
     bare = knowledge_planner.with_settings(knowledge=False)
     state = bare.run("Watch TV (sit on couch) in the bedroom", until="exemplar_retrieval")

@@ -607,6 +607,15 @@ def test_a_required_step_gets_the_approach_to_its_object_where_nothing_before_re
         "find tv", "turn to tv", "grab cup"]
     assert approached(["grab cup", "grab plate", "turn to tv"], "turn to tv", parts, 3) == [
         "grab cup", "grab plate", "turn to tv"]
+    # A step that moves one thing to another has the thing found and grabbed first, and the other found, where no
+    # earlier step acts on them.
+    moves = DomainObjects([*steps, "put cup on plate"], [], None)
+    parts = SimpleNamespace(objects=lambda: moves)
+    assert moves.objects_of_move("put cup on plate") == ("cup", "plate") and moves.objects_of_move("grab cup") is None
+    assert approached(["walk to plate", "put cup on plate"], "put cup on plate", parts, 20) == [
+        "walk to plate", "find cup", "grab cup", "put cup on plate"]
+    assert approached(["grab cup", "put cup on plate"], "put cup on plate", parts, 20) == [
+        "grab cup", "find plate", "put cup on plate"]
 
 
 def test_an_object_the_task_names_and_the_plan_does_not_is_found_and_used_at_the_end():

@@ -4,7 +4,8 @@ free-text domain, ``topic_weight`` times its share of the task's subgraph words;
 that breaks the task's condition, or undoes a goal step (or, with ``keep_objects``, names none of the task's
 objects where the model's plan names one), may vote but not replace it. A required step the plan lacks goes in
 after its last step on its object, with the approach to the object where no earlier step acts on it ("find
-wall_clock" before "turn to wall_clock"); the first goal step goes in where the plan holds none of them; an object
+wall_clock" before "turn to wall_clock"; a step that moves a thing has it found and grabbed first); the first goal
+step goes in where the plan holds none of them, and a goal that moves a thing gets the same approach; an object
 the task's own words name (or, where they name none, the graph's first) and no step names is found and used at the
 end. A plan an executor checked step by step is kept as it is.
 """
@@ -64,6 +65,9 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         state.steps = approached(state.steps, state.required, parts, settings.selection.max_steps)
     if s.goal_in_plan and state.goals and not set(state.goals) & set(state.steps):
         state.steps = with_required(state.steps, state.goals[0], parts, settings.selection.max_steps)
+    for goal in state.goals if s.goal_in_plan else []:  # a goal that moves a thing has it in hand first
+        if parts.objects().objects_of_move(goal):
+            state.steps = approached(state.steps, goal, parts, settings.selection.max_steps)
     if s.objects_in_plan:
         named = state.named or state.objects[:1]  # where the task names no object, the one the graph ranks first
         state.steps = with_named_objects(state.steps, named, parts.objects(), settings.selection.max_steps)

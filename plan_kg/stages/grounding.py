@@ -7,7 +7,8 @@
   become candidates the selector scores in full every step.
 - **The goal steps** (``goal_steps``): the step that achieves the task: the task's own words and its verb phrase
   translated, when the translation is close, acts on one object and its verb says something (no mere approach,
-  "walk to", "find"); then, with ``graph_goals``, what the graph says the task takes (its HasPrerequisite and
+  "walk to", "find"), or that moves one thing the task names to another ("put milk in fridge"); then, with
+  ``graph_goals``, what the graph says the task takes (its HasPrerequisite and
   HasSubevent edges: "go to bed" takes "lie in bed"), translated, on an object the task's own words name. The
   length stop waits for one.
 - **The room** (with ``domain_hints``): the domain room the task's objects stand in, by the domain's scenes;
