@@ -26,7 +26,6 @@ class Settings(Options):
                             experiment=True)
     knowledge_translation: bool = option(True, "Translate the sentences to admissible steps (P^_G, not P_G).",
                                          experiment=True)
-    hint_threshold: float = option(0.7, "Least cosine of a hint to its admissible step (experiment).")
     hint_order: bool = option(True, "A hint's prior waits for the steps the graph puts before it (HasPrerequisite, "
                               "HasFirstSubevent), a last step's (HasLastSubevent) for the plan's end.",
                               experiment=True)
@@ -48,7 +47,7 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     if s.symbolic and s.knowledge_translation and admissible is not None and hints:
         matches = admissible.match(hints)
         if settings.adaption.domain_hints:  # a hint whose nearest step is far from it is not that step
-            matches = [m for m in matches if m.score >= s.hint_threshold]
+            matches = [m for m in matches if m.score >= settings.selection.threshold]
         hints = list(dict.fromkeys(m.step for m in matches))
     walk = f"walk to {state.room}" if state.room else None
     if walk and (admissible is None or walk in admissible.steps):
