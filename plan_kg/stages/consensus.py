@@ -63,11 +63,11 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         state.steps = with_required(state.steps, state.required, parts, settings.selection.max_steps)
     if state.required:
         state.steps = approached(state.steps, state.required, parts, settings.selection.max_steps)
-    if s.goal_in_plan and state.goals and not set(state.goals) & set(state.steps):
-        state.steps = with_required(state.steps, state.goals[0], parts, settings.selection.max_steps)
-    for goal in state.goals if s.goal_in_plan else []:  # a goal that moves a thing has it in hand first
-        if parts.objects().objects_of_move(goal):
-            state.steps = approached(state.steps, goal, parts, settings.selection.max_steps)
+    if s.goal_in_plan:
+        if state.goals and not set(state.goals) & set(state.steps):
+            state.steps = with_required(state.steps, state.goals[0], parts, settings.selection.max_steps)
+        for goal in (goal for goal in state.goals if parts.objects().objects_of_move(goal)):
+            state.steps = approached(state.steps, goal, parts, settings.selection.max_steps)  # its thing in hand first
     if s.objects_in_plan:
         named = state.named or state.objects[:1]  # where the task names no object, the one the graph ranks first
         state.steps = with_named_objects(state.steps, named, parts.objects(), settings.selection.max_steps)
