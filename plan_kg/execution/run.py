@@ -100,11 +100,27 @@ class Simulation:
             after = next(ScriptExecutor.call_action_method(Script([line]), self.state, info, 0,
                                                            in_place=self.in_place), None)
         except Exception as error:  # the simulator's own assertion on a graph it cannot walk
-            return StepResult(step, PRECONDITION, shown.line(), f"simulator: {error}"), None
+            # OPEN on an object no walk or find has bound fails inside the simulator: say so, as other actions do
+            unbound = [n for n in names if self.state.get_script_node(n, 1) is None]
+            reason = f"<{unbound[0]}> was not walked to or found first" if unbound else f"simulator: {error}"
+            return StepResult(step, PRECONDITION, shown.line(), reason), None
         if after is None:
             return StepResult(step, PRECONDITION, shown.line(), _reason(info.messages)), None
         ids = tuple(after.get_script_node(n, 1) or 0 for n in names)
         return StepResult(step, EXECUTED, shown.line(ids)), after
+
+    def closed_around(self, name: str) -> list[str]:
+        """The closed things (no room) that the bound instance of ``name`` is inside: what to open to reach it (the
+        cutting board in the cupboard)."""
+        from virtualhome_eval.simulation.evolving_graph.environment import Relation, State
+        from virtualhome_eval.simulation.evolving_graph.scripts import ScriptObject
+
+        resolved = self.environment.resolve(name)
+        node = self.state.get_state_node(ScriptObject(resolved, 1)) if resolved else None
+        if node is None:
+            return []
+        return [around.class_name for around in self.state.get_nodes_from(node, Relation.INSIDE)
+                if State.CLOSED in around.states and around.category != "Rooms"]
 
     def step(self, step: str) -> StepResult:
         result, after = self.try_step(step)
