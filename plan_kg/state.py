@@ -71,6 +71,7 @@ class PlanState:
     last: list[str] = field(default_factory=list)  # knowledge_translation: the steps that end the task
     named: list[str] = field(default_factory=list)  # grounding: the domain objects the task's own words name
     objects: list[str] = field(default_factory=list)  # grounding: the task's objects, as the domain names them
+    tools: list[str] = field(default_factory=list)  # grounding: what the graph says does the task, held in hand
     object_steps: list[str] = field(default_factory=list)  # grounding: their steps, candidates every step
     goals: list[str] = field(default_factory=list)  # grounding: the steps that achieve the task
     required: str | None = None  # grounding: the condition's required step, as an admissible step
@@ -108,6 +109,7 @@ class PlanState:
             "last": self.last,
             "named": self.named,
             "objects": self.objects,
+            "tools": self.tools,
             "object_steps": self.object_steps,
             "goals": self.goals,
             "required": self.required,

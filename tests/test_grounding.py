@@ -63,6 +63,16 @@ def test_the_task_objects_come_from_its_words_and_the_graph(knowledge_planner):
 
 
 @pytest.mark.slow
+def test_the_tasks_tools_are_what_the_graph_says_does_it_held_in_hand(knowledge_planner):
+    # UsedFor(broom, sweep floor): the broom is held (RobotHow's programs grab it) and near the task in meaning.
+    assert knowledge_planner.run("Sweep the floor", until="grounding").tools == ["broom"]
+    # UsedFor(dvd, watch movie) names a dvd_player, too far from the task (cosine 0.46); UsedFor(sofa, watch tv)
+    # names a thing no program holds; "Iron a shirt" has no UsedFor edge pointing at it.
+    for task in ("Watch movie", "Watch TV", "Iron a shirt"):
+        assert knowledge_planner.run(task, until="grounding").tools == [], task
+
+
+@pytest.mark.slow
 def test_goal_steps_and_the_room_of_the_objects(knowledge_planner):
     watch = knowledge_planner.run("Watch TV", until="grounding")
     assert watch.goals[0] == "watch tv"
@@ -214,6 +224,10 @@ def test_a_plan_that_holds_no_goal_step_gets_the_first(knowledge_planner):
     music = Planner(DoneAtOnce(), p.translator, p.store, p.domain, p.selectors, p.operators,
                     settings=p.settings.changed(p.selectors, consensus=False)).plan("Listen to music")
     assert (music.state.named, music.state.objects[0], music.steps) == ([], "radio", ["find radio", "grab radio"])
+    # "Sweep the floor" names the floor; a plan that sweeps with no broom (UsedFor(broom, sweep floor)) takes one.
+    sweep = Planner(DoneAtOnce(), p.translator, p.store, p.domain, p.selectors, p.operators,
+                    settings=p.settings.changed(p.selectors, consensus=False)).plan("Sweep the floor")
+    assert sweep.steps[-2:] == ["find broom", "grab broom"]
 
 
 @pytest.mark.slow

@@ -7,7 +7,8 @@ after its last step on its object, with the approach to the object where no earl
 wall_clock" before "turn to wall_clock"; a step that moves a thing has it found and grabbed first); the first goal
 step goes in where the plan holds none of them, and a goal that moves a thing gets the same approach; an object
 the task's own words name (or, where they name none, the graph's first) and no step names is found and used at the
-end. A plan an executor checked step by step is kept as it is.
+end, and so is the task's first tool where no step names one (``state.tools``: a broom to sweep the floor). A plan
+an executor checked step by step is kept as it is.
 """
 
 from dataclasses import dataclass
@@ -37,8 +38,8 @@ class Settings(Options):
     goal_in_plan: bool = option(True, "A plan that holds none of the task's goal steps gets the first, after its "
                                 "last step on that object.", experiment=True)
     objects_in_plan: bool = option(True, "An object the task's own words name (where they name none, the graph's "
-                                   "first) that no step of the plan names is found and used at the end.",
-                                   experiment=True)
+                                   "first) that no step of the plan names is found and used at the end; so is the "
+                                   "task's first tool where the plan names none.", experiment=True)
     topic_weight: float = option(1.5, "In a free-text domain (WikiHow), weight of a candidate's share of the words "
                                  "of the task's subgraph, beside its agreement (0: agreement alone).", experiment=True)
 
@@ -70,7 +71,10 @@ def run(state: PlanState, settings, parts: Parts) -> None:
             state.steps = approached(state.steps, goal, parts, settings.selection.max_steps)  # its thing in hand first
     if s.objects_in_plan:
         named = state.named or state.objects[:1]  # where the task names no object, the one the graph ranks first
-        state.steps = with_named_objects(state.steps, named, parts.objects(), settings.selection.max_steps)
+        most = settings.selection.max_steps
+        state.steps = with_named_objects(state.steps, named, parts.objects(), most)
+        if not any(tool in step.split() for step in state.steps for tool in state.tools):  # "Sweep the floor": a broom
+            state.steps = with_named_objects(state.steps, state.tools[:1], parts.objects(), most)
     close = [(overlap_f1(state.steps, admissible_program(p, admissible, settings.selection.threshold)), p.task)
              for p in state.programs or []]
     if close and max(close)[0] >= FOLLOWS:

@@ -4,7 +4,8 @@
   tails of the seeds' UsedFor, AtLocation and CapableOf edges, and the heads of the UsedFor and CapableOf edges
   that point at a seed: ``CapableOf(iron, press clothe)``, ``UsedFor(sofa, watch tv)``), each mapped onto the
   domain's objects (``plan_kg.objects``) and ranked by meaning. Their steps ("find iron", "switch on iron")
-  become candidates the selector scores in full every step.
+  become candidates the selector scores in full every step. The task's tools (``state.tools``) are those of them
+  that the graph says do the task and the domain's programs take in hand (``UsedFor(broom, sweep floor)``).
 - **The goal steps** (``goal_steps``): the step that achieves the task: the task's own words and its verb phrase
   translated, when the translation is close, acts on one object and its verb says something (no mere approach,
   "walk to", "find"), or that moves one thing the task names to another ("put milk in fridge"); then, with
@@ -32,6 +33,9 @@ from plan_kg.state import Parts, PlanState
 OBJECT_RELATIONS = ("UsedFor", "AtLocation", "CapableOf")  # whose tails name things the task uses
 POINTING_AT = ("UsedFor", "CapableOf")  # whose heads, pointing at the task, are what does it
 INCOMING = 20  # edges read into each seed
+# Least cosine of a tool's name to the task, chosen on RobotHow 1-50: "Watch movie" takes no dvd_player (0.46), nor
+# "Play games" a sportsball (0.46); "Sweep the floor" takes the broom (0.57).
+TOOL_FLOOR = 0.5
 ROOM_MAJORITY = 2 / 3  # the share of the objects' votes a room needs to be the task's
 
 
@@ -58,7 +62,9 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     if knowledge:
         state.named = list(dict.fromkeys(own_objects(state.base, state.entities, parts)))
     if knowledge and s.objects:
-        state.objects = task_objects(state, parts, s.objects, settings.adaption.cosine_threshold)
+        pointing = parts.store.incoming(state.seeds, relations=POINTING_AT, top_k=INCOMING) if state.seeds else []
+        state.objects = task_objects(state, parts, pointing, s.objects, settings.adaption.cosine_threshold)
+        state.tools = task_tools(state, parts, pointing)
         state.object_steps = list(dict.fromkeys(step for name in state.objects for step in vocabulary.steps_for(name)))
     if knowledge and s.goal_steps:
         state.goals = goal_steps(state, parts, settings.selection.threshold)
@@ -87,25 +93,40 @@ def required_text(condition: Condition) -> str:
     return " ".join(condition.required.lower().split()).rstrip(".!")
 
 
-def task_objects(state: PlanState, parts: Parts, most: int, floor: float) -> list[str]:
-    """The domain objects of the task's own words first, then the graph's, most relevant to the task first
-    (those less than ``floor`` similar to it left out)."""
+def task_objects(state: PlanState, parts: Parts, pointing: list, most: int, floor: float) -> list[str]:
+    """The domain objects of the task's own words first, then the graph's (``pointing``: the edges that point at
+    its seeds), most relevant to the task first (those less than ``floor`` similar to it left out)."""
     vocabulary = parts.objects()
     if not vocabulary.usable:
         return []
     rooms = set(parts.domain.rooms)  # a room is where the task happens, not a thing it uses
     own = state.named
     linked = [e.tail for e in state.subgraph if e.hop == 1 and e.relation in OBJECT_RELATIONS]
-    if state.seeds:
-        pointing = parts.store.incoming(state.seeds, relations=POINTING_AT, top_k=INCOMING)
-        linked += [e.head for e in pointing]
-    graph = list(dict.fromkeys(name for name in vocabulary.objects_of(list(dict.fromkeys(linked)))
-                               if name and name not in own and name not in rooms))
-    if graph:  # by meaning: the cosine of the object's name and the task, as adaption ranks edges
-        vectors = parts.translator.embed([state.base, *(name.replace("_", " ") for name in graph)])
-        relevance = dict(zip(graph, (vectors[1:] @ vectors[0]).tolist(), strict=True))
-        graph = sorted((name for name in graph if relevance[name] >= floor), key=lambda name: -relevance[name])
-    return list(dict.fromkeys(own + graph))[:most]
+    linked += [e.head for e in pointing]
+    graph = [name for name in dict.fromkeys(vocabulary.objects_of(list(dict.fromkeys(linked))))
+             if name and name not in own and name not in rooms]
+    return list(dict.fromkeys(own + by_relevance(graph, state.base, parts, floor)))[:most]
+
+
+def task_tools(state: PlanState, parts: Parts, pointing: list) -> list[str]:
+    """What the graph says does the task that the domain's programs take in hand: the heads of the UsedFor edges
+    pointing at the task's own verb phrase (``UsedFor(broom, sweep floor)``), at least ``TOOL_FLOOR`` similar to
+    the task, nearest first."""
+    verb = state.base.lower().split()[0] if state.base.strip() else ""
+    heads = [e.head for e in pointing if e.relation == "UsedFor" and " " in e.tail and e.tail.split()[0] == verb]
+    held = set(parts.objects().verbs.get("grab", ()))
+    tools = [name for name in dict.fromkeys(parts.objects().objects_of(list(dict.fromkeys(heads)))) if name in held]
+    return by_relevance(tools, state.base, parts, TOOL_FLOOR)
+
+
+def by_relevance(names: list[str], task: str, parts: Parts, floor: float) -> list[str]:
+    """``names`` at least ``floor`` similar to the task (the cosine of the name and the task, as adaption ranks
+    edges), most similar first."""
+    if not names:
+        return []
+    vectors = parts.translator.embed([task, *(name.replace("_", " ") for name in names)])
+    relevance = dict(zip(names, (vectors[1:] @ vectors[0]).tolist(), strict=True))
+    return sorted((name for name in names if relevance[name] >= floor), key=lambda name: -relevance[name])
 
 
 def own_objects(task: str, entities: list[str], parts: Parts) -> list[str]:
