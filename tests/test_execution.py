@@ -235,6 +235,26 @@ def test_a_refused_step_names_the_steps_its_precondition_asks_for():
     assert checker.repairs("grab unicorn") == []  # never refused, or refused for no precondition: nothing to do
 
 
+def test_a_thing_inside_a_closed_one_asks_for_that_one_opened_and_a_step_on_a_thing_in_hand_for_grabbing_it():
+    from plan_kg.execution.checker import StepChecker
+
+    # The environment puts the cutting board where the program first uses it: in the cupboard it opens, closed.
+    reference = ["Walk to dining room", "Walk to cupboard", "Find cupboard", "Open cupboard", "Find cutting board",
+                 "Grab cutting board", "Find table", "Put cutting board on table"]
+    checker = StepChecker(prepare(reference))
+    assert checker("walk to dining room", []) and checker("find cutting_board", [])
+    assert not checker("grab cutting_board", []) and checker.repairs("grab cutting_board") == ["open cupboard"]
+    # OPEN on a thing no walk or find has bound: the simulator's crash is reported as the precondition it is.
+    assert not checker("open cupboard", [])
+    assert checker._refused[-1]["reason"] == "<cupboard> was not walked to or found first"
+    assert checker.repairs("open cupboard") == ["find cupboard", "walk to cupboard"]
+    assert checker("find cupboard", []) and checker("open cupboard", []) and checker("find table", [])
+    assert not checker("put cutting_board on table", [])
+    assert checker.repairs("put cutting_board on table") == ["grab cutting_board"]
+    assert checker("find cutting_board", []) and checker("grab cutting_board", [])
+    assert checker("find table", []) and checker("put cutting_board on table", [])
+
+
 class Ranked:
     """A mock step selector: the same ranking every turn, "Done" once the plan holds ``last``."""
 
