@@ -253,6 +253,10 @@ def test_a_thing_inside_a_closed_one_asks_for_that_one_opened_and_a_step_on_a_th
     assert checker.repairs("put cutting_board on table") == ["grab cutting_board"]
     assert checker("find cutting_board", []) and checker("grab cutting_board", [])
     assert checker("find table", []) and checker("put cutting_board on table", [])
+    # The toaster the program plugs in starts plugged out: switching it on asks for plugging it in.
+    checker = StepChecker(prepare(["Walk to dining room", "Find toaster", "Plug in toaster", "Switch on toaster"]))
+    assert checker("walk to dining room", []) and checker("find toaster", [])
+    assert not checker("switch on toaster", []) and checker.repairs("switch on toaster") == ["plug in toaster"]
 
 
 class Ranked:

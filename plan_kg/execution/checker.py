@@ -51,8 +51,8 @@ class StepChecker:
     def repairs(self, step: str) -> list[str]:
         """The steps that the simulator's refusal of ``step`` asks for first, to try in turn: stand up where the
         character sits or lies, the approach to the step's objects where they were not near, opening them where one
-        is closed or the closed thing that holds one, grabbing the one the step needs in hand, turning to them where
-        the character does not face them; none for a step refused otherwise."""
+        is closed or the closed thing that holds one, plugging in one unplugged, grabbing the one the step needs in
+        hand, turning to them where the character does not face them; none for a step refused otherwise."""
         reason = next((r["reason"] or "" for r in reversed(self._refused) if r["step"] == step), "")
         try:
             objects = to_script(step).objects
@@ -62,6 +62,8 @@ class StepChecker:
             return ["stand up"]
         if "inside other closed thing" in reason:  # open what holds it: the cupboard, not the cutting board
             return [f"open {around}" for name in objects for around in self.simulation.closed_around(name)]
+        if "is unplugged" in reason:  # "switch on toaster" with its plug out
+            return [f"plug in {name}" for name in objects]
         if "is not holding" in reason:  # "put cup on table" with no cup in hand
             return [f"grab {name}" for name in objects
                     if f"<{self.simulation.environment.resolve(name)}>" in reason]
