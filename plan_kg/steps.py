@@ -67,9 +67,10 @@ def undoes_goal(goal: str, step: str, task: str) -> bool:
                                      for done, undo, way in ((on, off, "on"), (off, on, "off")))
 
 
-def repair(step: str, steps: list[str], accept: Callable, repairs: Callable, depth: int = 2) -> str | None:
+def repair(step: str, steps: list[str], accept: Callable, repairs: Callable, depth: int = 3) -> str | None:
     """The first step that ``repairs(step)`` asks for and ``accept`` takes, or that one of those asks for in turn
-    (``depth`` deep: "switch on tv" asks for "find tv", which a sitting character must stand up for)."""
+    (``depth`` deep: "switch on tv" asks for "find tv", which a sitting character must stand up for; "put pot on
+    stove" asks for "grab pot", which asks for opening the cabinet it is in, which asks for finding the cabinet)."""
     for fix in repairs(step):
         if goes_round(steps, fix):
             continue
