@@ -33,8 +33,8 @@ from plan_kg.state import Parts, PlanState
 OBJECT_RELATIONS = ("UsedFor", "AtLocation", "CapableOf")  # whose tails name things the task uses
 POINTING_AT = ("UsedFor", "CapableOf")  # whose heads, pointing at the task, are what does it
 INCOMING = 20  # edges read into each seed
-# Least cosine of a tool's name to the task, chosen on RobotHow 1-50: "Watch movie" takes no dvd_player (0.46), nor
-# "Play games" a sportsball (0.46); "Sweep the floor" takes the broom (0.57).
+# Least cosine of a tool's name to the task, chosen on RobotHow 1-50, where the tools under it ("Watch movie": a
+# dvd_player, 0.46; "Eat dinner": a steak, 0.46) lose S-BLEU in every setting; "Sweep the floor" takes the broom (0.57).
 TOOL_FLOOR = 0.5
 ROOM_MAJORITY = 2 / 3  # the share of the objects' votes a room needs to be the task's
 
