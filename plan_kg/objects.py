@@ -100,6 +100,15 @@ class DomainObjects:
                 found[i] = self.names[best] if similarity[row, best] >= floor else None
         return found
 
+    def by_relevance(self, names: list[str], task: str, floor: float) -> list[str]:
+        """``names`` at least ``floor`` similar to the task (the cosine of the name and the task, as adaption ranks
+        edges), most similar first."""
+        if not names:
+            return []
+        vectors = self.translator.embed([task, *(name.replace("_", " ") for name in names)])
+        relevance = dict(zip(names, (vectors[1:] @ vectors[0]).tolist(), strict=True))
+        return sorted((name for name in names if relevance[name] >= floor), key=lambda name: -relevance[name])
+
 
 def own_names(text: str) -> list[str]:
     """The object names a concept text says as it stands: its words joined, then with its last word singular (the

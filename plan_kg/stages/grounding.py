@@ -105,7 +105,7 @@ def task_objects(state: PlanState, parts: Parts, pointing: list, most: int, floo
     linked += [e.head for e in pointing]
     graph = [name for name in dict.fromkeys(vocabulary.objects_of(list(dict.fromkeys(linked))))
              if name and name not in own and name not in rooms]
-    return list(dict.fromkeys(own + by_relevance(graph, state.base, parts, floor)))[:most]
+    return list(dict.fromkeys(own + vocabulary.by_relevance(graph, state.base, floor)))[:most]
 
 
 def task_tools(state: PlanState, parts: Parts, pointing: list) -> list[str]:
@@ -114,19 +114,10 @@ def task_tools(state: PlanState, parts: Parts, pointing: list) -> list[str]:
     the task, nearest first."""
     verb = state.base.lower().split()[0] if state.base.strip() else ""
     heads = [e.head for e in pointing if e.relation == "UsedFor" and " " in e.tail and e.tail.split()[0] == verb]
-    held = set(parts.objects().verbs.get("grab", ()))
-    tools = [name for name in dict.fromkeys(parts.objects().objects_of(list(dict.fromkeys(heads)))) if name in held]
-    return by_relevance(tools, state.base, parts, TOOL_FLOOR)
-
-
-def by_relevance(names: list[str], task: str, parts: Parts, floor: float) -> list[str]:
-    """``names`` at least ``floor`` similar to the task (the cosine of the name and the task, as adaption ranks
-    edges), most similar first."""
-    if not names:
-        return []
-    vectors = parts.translator.embed([task, *(name.replace("_", " ") for name in names)])
-    relevance = dict(zip(names, (vectors[1:] @ vectors[0]).tolist(), strict=True))
-    return sorted((name for name in names if relevance[name] >= floor), key=lambda name: -relevance[name])
+    vocabulary = parts.objects()
+    held = set(vocabulary.verbs.get("grab", ()))
+    tools = [name for name in dict.fromkeys(vocabulary.objects_of(list(dict.fromkeys(heads)))) if name in held]
+    return vocabulary.by_relevance(tools, state.base, TOOL_FLOOR)
 
 
 def own_objects(task: str, entities: list[str], parts: Parts) -> list[str]:
