@@ -4,8 +4,8 @@ expects (issue 23, lever 9): a plan passes when it holds a step of every group o
     python benchmarks/everyday.py                                  # the shipped set, the default planner
     python benchmarks/everyday.py --tasks held-back.json -o knowledge false --json
 
-Prints a table (or ``--json``): each task's plan, whether it passed and which group it missed, the pass rate and
-the median plan time. ``-o KEY VALUE`` sets a planner setting, as on ``plan-kg plan``.
+Prints a table (or ``--json``): each task's plan, whether it passed and which group it missed, the pass rate, and
+the median plan time with the torch threads it ran on. ``-o KEY VALUE`` sets a planner setting, as on ``plan-kg plan``.
 """
 
 import argparse
@@ -14,6 +14,8 @@ import statistics
 import sys
 import time
 from pathlib import Path
+
+import torch
 
 from plan_kg import get_planner
 
@@ -46,7 +48,8 @@ def main() -> None:
         print(f"{'pass' if not missed else 'FAIL'} {expected['task']}: {'; '.join(plan.steps)}", file=sys.stderr)
     report = {"tasks": len(rows), "passed": sum(r["passed"] for r in rows),
               "pass_rate": sum(r["passed"] for r in rows) / len(rows),
-              "median_seconds": statistics.median(r["seconds"] for r in rows), "plans": rows}
+              "median_seconds": statistics.median(r["seconds"] for r in rows), "threads": torch.get_num_threads(),
+              "plans": rows}
     if args.json:
         print(json.dumps(report, indent=2))
         return
@@ -55,7 +58,7 @@ def main() -> None:
         print(f"| {row['task']} | {'yes' if row['passed'] else 'no'} | {'; '.join(row['missed'])} | "
               f"{'; '.join(row['steps'])} |")
     print(f"\n{report['passed']} of {report['tasks']} pass ({report['pass_rate']:.0%}); "
-          f"median {report['median_seconds']:.1f} s a plan")
+          f"median {report['median_seconds']:.1f} s a plan on {report['threads']} torch thread(s)")
 
 
 if __name__ == "__main__":

@@ -222,9 +222,9 @@ def evaluate(options: Options, progress: Callable[[int, int, str], None] | None 
 
 def _worker_planners(dataset: Dataset, options: Options) -> EvaluationContext:
     """A worker process's planners, built once; one thread each, N workers sharing the machine's cores."""
-    import torch
+    from plan_kg.loading import set_threads
 
-    torch.set_num_threads(1)
+    set_threads(1)
     return EvaluationContext(dataset, options)
 
 

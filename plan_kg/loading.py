@@ -5,18 +5,36 @@ Nothing here imports torch or transformers at import time.
 """
 
 import contextlib
+import os
 from pathlib import Path
 
 from plan_kg.backends.models import resolve
 from plan_kg.errors import PlanKGError
 
+_chosen = False  # whether this process's torch threads were set: a worker's one thread outlives the default
+
 
 def set_threads(threads: int | None) -> None:
+    """Torch's threads for this process: ``threads`` where given; otherwise, where neither a caller (an evaluation
+    or server worker: one each) nor ``OMP_NUM_THREADS`` chose, one for each core the last minute's load leaves idle.
+    On the 2-core machine two threads plan 1.5 times as fast as one when it is quiet, and 2.4 times as slowly when
+    another process keeps a core busy (docs/results.md): when in doubt, one."""
     import torch
 
-    # One thread is fastest on a small machine that also runs other work (see benchmarks/backends.py).
+    global _chosen
     if threads:
         torch.set_num_threads(int(threads))
+    elif not _chosen and "OMP_NUM_THREADS" not in os.environ:
+        torch.set_num_threads(idle_cores())
+    _chosen = True
+
+
+def idle_cores() -> int:
+    """The cores this process may use that the last minute's load average leaves idle, at least one."""
+    if not hasattr(os, "getloadavg"):  # no load average to read (Windows): one
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return max(1, cores - round(os.getloadavg()[0]))
 
 
 @contextlib.contextmanager

@@ -164,6 +164,41 @@ def test_one_instance_per_model_and_options(tiny_gpt2):
     assert factory(model=tiny_gpt2) is not factory(model=tiny_gpt2, reuse_cache=False)
 
 
+def test_torch_threads_follow_the_option_then_a_workers_choice_then_the_idle_cores(monkeypatch):
+    import os
+
+    import torch
+
+    from plan_kg import loading
+
+    before = torch.get_num_threads()
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    cores = len(os.sched_getaffinity(0))
+    try:
+        # The load average is this machine's own; a mock of it gives the quiet and the busy machine.
+        monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.0, 0.0))
+        assert loading.idle_cores() == cores
+        monkeypatch.setattr(os, "getloadavg", lambda: (cores + 3.0, 0.0, 0.0))
+        assert loading.idle_cores() == 1
+        monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.0, 0.0))
+        monkeypatch.setattr(loading, "_chosen", False)
+        loading.set_threads(None)  # a plain `plan-kg plan`: every idle core
+        assert torch.get_num_threads() == cores
+        monkeypatch.setattr(loading, "_chosen", False)
+        loading.set_threads(1)  # an evaluation or server worker chooses one before its backend loads ...
+        loading.set_threads(None)  # ... and the backend's default leaves it so
+        assert torch.get_num_threads() == 1
+        loading.set_threads(2)  # an explicit -o threads 2 always wins
+        assert torch.get_num_threads() == 2
+        monkeypatch.setattr(loading, "_chosen", False)
+        monkeypatch.setenv("OMP_NUM_THREADS", "1")
+        torch.set_num_threads(1)
+        loading.set_threads(None)  # the environment's own choice stands
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_unknown_model_is_an_error_users_can_act_on(tmp_path):
     with pytest.raises(PlanKGError, match="cannot load model"):
         plugins.backend("hf", model=str(tmp_path / "no-such-model"))

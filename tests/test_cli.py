@@ -91,7 +91,7 @@ def test_options_lists_every_setting_option_and_ablation(cli):
     listed = json.loads(out)
     names = {(item["owner"], item["name"]): item for item in listed["options"]}
     assert code == 0 and names[("adaption", "top_k")]["default"] == 10
-    assert names[("selector score", "width")]["help"] and names[("backend hf", "threads")]["default"] == 1
+    assert names[("selector score", "width")]["help"] and names[("backend hf", "threads")]["default"] is None
     assert names[("selection", "skip_loops")]["experiment"] and not names[("subgraph", "hops")]["experiment"]
     assert listed["ablations"] == ABLATIONS and listed["presets"]["paper"]["selector"] == "generate"
     code, out, _ = cli("options")

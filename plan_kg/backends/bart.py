@@ -22,7 +22,7 @@ class Seq2SeqLM:
     name = "bart"
     default_model = DEFAULT_MODEL
 
-    def __init__(self, model: str | None = None, threads: int | None = 1, device: str = "cpu"):
+    def __init__(self, model: str | None = None, threads: int | None = None, device: str = "cpu"):
         from transformers import AutoModelForSeq2SeqLM
 
         set_threads(threads)

@@ -33,7 +33,8 @@ class CausalLM:
     name = "hf"
     default_model = DEFAULT_MODEL
 
-    def __init__(self, model: str | None = None, threads: int | None = 1, device: str = "cpu", reuse_cache=True):
+    def __init__(self, model: str | None = None, threads: int | None = None, device: str = "cpu",
+                 reuse_cache=True):
         from transformers import AutoModelForCausalLM
 
         set_threads(threads)

@@ -14,14 +14,15 @@ from plan_kg.options import option
 
 @dataclass(frozen=True)
 class HFOptions(BackendOptions):
-    threads: int | None = option(1, "CPU threads for torch (one is fastest on a small shared machine).")
+    threads: int | None = option(None, "CPU threads for torch (default: one for each core the last minute's load "
+                                 "leaves idle; one in each evaluation and server worker).")
     device: str = option("cpu", "The torch device.")
     reuse_cache: bool = option(True, "Keep the prompt's key/value cache from one step to the next.", experiment=True)
 
 
 @dataclass(frozen=True)
 class BartOptions(BackendOptions):
-    threads: int | None = option(1, "CPU threads for torch.")
+    threads: int | None = option(None, "CPU threads for torch (default: as the hf backend's).")
     device: str = option("cpu", "The torch device.")
 
 

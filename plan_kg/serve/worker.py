@@ -12,6 +12,7 @@ import traceback
 
 from plan_kg import workers
 from plan_kg.errors import PlanKGError
+from plan_kg.loading import set_threads
 from plan_kg.serve import library
 
 log = logging.getLogger("plan_kg")
@@ -43,6 +44,7 @@ class Planners:
 
 
 def setup(options: dict) -> Planners:
+    set_threads(1)  # one thread a worker, where no backend option says otherwise: the workers share the cores
     return Planners(options)
 
 
