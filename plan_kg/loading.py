@@ -6,6 +6,7 @@ Nothing here imports torch or transformers at import time.
 
 import contextlib
 import os
+import time
 from pathlib import Path
 
 from plan_kg.backends.models import resolve
@@ -16,9 +17,9 @@ _chosen = False  # whether this process's torch threads were set: a worker's one
 
 def set_threads(threads: int | None) -> None:
     """Torch's threads for this process: ``threads`` where given; otherwise, where neither a caller (an evaluation
-    or server worker: one each) nor ``OMP_NUM_THREADS`` chose, one for each core the last minute's load leaves idle.
-    On the 2-core machine two threads plan 1.5 times as fast as one when it is quiet, and 2.4 times as slowly when
-    another process keeps a core busy (docs/results.md): when in doubt, one."""
+    or server worker: one each) nor ``OMP_NUM_THREADS`` chose, one for each core that other work leaves idle. On
+    the 2-core machine two threads plan 1.5 times as fast as one when it is quiet, and 2.4 times as slowly when
+    another process keeps a core busy (docs/results.md)."""
     import torch
 
     global _chosen
@@ -29,12 +30,27 @@ def set_threads(threads: int | None) -> None:
     _chosen = True
 
 
-def idle_cores() -> int:
-    """The cores this process may use that the last minute's load average leaves idle, at least one."""
-    if not hasattr(os, "getloadavg"):  # no load average to read (Windows): one
-        return 1
+def idle_cores(seconds: float = 0.1) -> int:
+    """The cores this process may use that the machine left idle over the next ``seconds`` (read from /proc/stat:
+    idle and waiting time; time a virtual machine's host took, "steal", counts as busy), at least one; one where
+    there is no /proc/stat to read. A load average would lag: a plan run just before would count as busy."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return max(1, cores - round(os.getloadavg()[0]))
+    try:
+        idle, total, count = cpu_times()
+        time.sleep(seconds)
+        later_idle, later_total, _ = cpu_times()
+    except (OSError, ValueError):
+        return 1
+    share = (later_idle - idle) / max(1, later_total - total)
+    return max(1, min(cores, round(share * count)))
+
+
+def cpu_times(stat: str = "/proc/stat") -> tuple[int, int, int]:
+    """The machine's idle time (idle and iowait), its total time and its number of CPUs, in clock ticks."""
+    lines = Path(stat).read_text().splitlines()
+    ticks = [int(field) for field in lines[0].split()[1:]]  # user nice system idle iowait irq softirq steal ...
+    count = sum(1 for line in lines if line.startswith("cpu") and line[3:4].isdigit())
+    return ticks[3] + ticks[4], sum(ticks[:8]), count
 
 
 @contextlib.contextmanager

@@ -164,32 +164,45 @@ def test_one_instance_per_model_and_options(tiny_gpt2):
     assert factory(model=tiny_gpt2) is not factory(model=tiny_gpt2, reuse_cache=False)
 
 
-def test_torch_threads_follow_the_option_then_a_workers_choice_then_the_idle_cores(monkeypatch):
+def test_idle_cores_leaves_out_a_core_another_process_keeps_busy(monkeypatch):
     import os
 
+    from plan_kg import loading
+
+    cores = len(os.sched_getaffinity(0))
+    if cores < 2:
+        pytest.skip("one core: nothing to leave out")
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)
+        assert 1 <= loading.idle_cores(0.5) <= cores - 1
+    finally:
+        busy.kill()
+        busy.wait()
+    # A quiet machine cannot be had on demand here: a mock of /proc/stat's two readings, all of it idle between.
+    readings = iter([(1000, 4000, cores), (1000 + 50 * cores, 4000 + 50 * cores, cores)])
+    monkeypatch.setattr(loading, "cpu_times", lambda: next(readings))
+    assert loading.idle_cores(0.0) == cores
+
+
+def test_torch_threads_follow_the_option_then_a_workers_choice_then_the_idle_cores(monkeypatch):
     import torch
 
     from plan_kg import loading
 
     before = torch.get_num_threads()
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
-    cores = len(os.sched_getaffinity(0))
+    monkeypatch.setattr(loading, "idle_cores", lambda: 2)  # a mock: a quiet machine of two cores
     try:
-        # The load average is this machine's own; a mock of it gives the quiet and the busy machine.
-        monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.0, 0.0))
-        assert loading.idle_cores() == cores
-        monkeypatch.setattr(os, "getloadavg", lambda: (cores + 3.0, 0.0, 0.0))
-        assert loading.idle_cores() == 1
-        monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.0, 0.0))
         monkeypatch.setattr(loading, "_chosen", False)
         loading.set_threads(None)  # a plain `plan-kg plan`: every idle core
-        assert torch.get_num_threads() == cores
+        assert torch.get_num_threads() == 2
         monkeypatch.setattr(loading, "_chosen", False)
         loading.set_threads(1)  # an evaluation or server worker chooses one before its backend loads ...
         loading.set_threads(None)  # ... and the backend's default leaves it so
         assert torch.get_num_threads() == 1
-        loading.set_threads(2)  # an explicit -o threads 2 always wins
-        assert torch.get_num_threads() == 2
+        loading.set_threads(3)  # an explicit -o threads 3 always wins
+        assert torch.get_num_threads() == 3
         monkeypatch.setattr(loading, "_chosen", False)
         monkeypatch.setenv("OMP_NUM_THREADS", "1")
         torch.set_num_threads(1)

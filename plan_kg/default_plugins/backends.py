@@ -14,8 +14,8 @@ from plan_kg.options import option
 
 @dataclass(frozen=True)
 class HFOptions(BackendOptions):
-    threads: int | None = option(None, "CPU threads for torch (default: one for each core the last minute's load "
-                                 "leaves idle; one in each evaluation and server worker).")
+    threads: int | None = option(None, "CPU threads for torch (default: one for each core that other work leaves "
+                                 "idle; one in each evaluation and server worker).")
     device: str = option("cpu", "The torch device.")
     reuse_cache: bool = option(True, "Keep the prompt's key/value cache from one step to the next.", experiment=True)
 
