@@ -31,26 +31,29 @@ def set_threads(threads: int | None) -> None:
 
 
 def idle_cores(seconds: float = 0.1) -> int:
-    """The cores this process may use that the machine left idle over the next ``seconds`` (read from /proc/stat:
-    idle and waiting time; time a virtual machine's host took, "steal", counts as busy), at least one; one where
-    there is no /proc/stat to read. A load average would lag: a plan run just before would count as busy."""
+    """The cores this process may use that other work left idle over the next ``seconds``, at least one: the
+    machine's idle and waiting time from /proc/stat, and this process's own (its other threads: the domain's steps
+    load while the model does); time a virtual machine's host took ("steal") counts as busy. One where there is no
+    /proc/stat. A load average would lag: a plan run just before would count as busy."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     try:
         idle, total, count = cpu_times()
         time.sleep(seconds)
         later_idle, later_total, _ = cpu_times()
-    except (OSError, ValueError):
+    except (OSError, ValueError, IndexError):
         return 1
     share = (later_idle - idle) / max(1, later_total - total)
     return max(1, min(cores, round(share * count)))
 
 
-def cpu_times(stat: str = "/proc/stat") -> tuple[int, int, int]:
-    """The machine's idle time (idle and iowait), its total time and its number of CPUs, in clock ticks."""
-    lines = Path(stat).read_text().splitlines()
+def cpu_times() -> tuple[int, int, int]:
+    """In clock ticks: the time the machine was idle, waiting or running this process; its total time; and its
+    number of CPUs."""
+    lines = Path("/proc/stat").read_text().splitlines()
     ticks = [int(field) for field in lines[0].split()[1:]]  # user nice system idle iowait irq softirq steal ...
     count = sum(1 for line in lines if line.startswith("cpu") and line[3:4].isdigit())
-    return ticks[3] + ticks[4], sum(ticks[:8]), count
+    own = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()  # after the command's name, which may hold
+    return ticks[3] + ticks[4] + int(own[11]) + int(own[12]), sum(ticks[:8]), count  # spaces: utime and stime
 
 
 @contextlib.contextmanager

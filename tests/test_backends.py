@@ -164,14 +164,28 @@ def test_one_instance_per_model_and_options(tiny_gpt2):
     assert factory(model=tiny_gpt2) is not factory(model=tiny_gpt2, reuse_cache=False)
 
 
-def test_idle_cores_leaves_out_a_core_another_process_keeps_busy(monkeypatch):
+def test_idle_cores_leave_out_a_core_another_process_keeps_busy_but_not_one_of_this_process():
     import os
+    import threading
 
     from plan_kg import loading
 
     cores = len(os.sched_getaffinity(0))
     if cores < 2:
         pytest.skip("one core: nothing to leave out")
+    spinning = True
+
+    def spin() -> None:
+        while spinning:
+            pass
+
+    own = threading.Thread(target=spin)
+    own.start()
+    try:
+        assert loading.idle_cores(0.5) == cores  # a core busy with this process's own work is no other's
+    finally:
+        spinning = False
+        own.join()
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
         time.sleep(0.5)
@@ -179,10 +193,6 @@ def test_idle_cores_leaves_out_a_core_another_process_keeps_busy(monkeypatch):
     finally:
         busy.kill()
         busy.wait()
-    # A quiet machine cannot be had on demand here: a mock of /proc/stat's two readings, all of it idle between.
-    readings = iter([(1000, 4000, cores), (1000 + 50 * cores, 4000 + 50 * cores, cores)])
-    monkeypatch.setattr(loading, "cpu_times", lambda: next(readings))
-    assert loading.idle_cores(0.0) == cores
 
 
 def test_torch_threads_follow_the_option_then_a_workers_choice_then_the_idle_cores(monkeypatch):
