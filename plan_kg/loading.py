@@ -18,8 +18,8 @@ _chosen = False  # whether this process's torch threads were set: a worker's one
 def set_threads(threads: int | None) -> None:
     """Torch's threads for this process: ``threads`` where given; otherwise, where neither a caller (an evaluation
     or server worker: one each) nor ``OMP_NUM_THREADS`` chose, one for each core that other work leaves idle. On
-    the 2-core machine two threads plan 1.5 times as fast as one when it is quiet, and 2.4 times as slowly when
-    another process keeps a core busy (docs/results.md)."""
+    the 2-core machine two threads plan 1.3 to 1.5 times as fast as one when it is quiet, and 2.2 to 2.4 times as
+    slowly when another process keeps a core busy (``benchmarks/threads.py``, docs/results.md)."""
     import torch
 
     global _chosen
@@ -52,8 +52,9 @@ def cpu_times() -> tuple[int, int, int]:
     lines = Path("/proc/stat").read_text().splitlines()
     ticks = [int(field) for field in lines[0].split()[1:]]  # user nice system idle iowait irq softirq steal ...
     count = sum(1 for line in lines if line.startswith("cpu") and line[3:4].isdigit())
-    own = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()  # after the command's name, which may hold
-    return ticks[3] + ticks[4] + int(own[11]) + int(own[12]), sum(ticks[:8]), count  # spaces: utime and stime
+    # This process's fields follow its command's name, which may hold spaces; utime and stime are the 12th and 13th.
+    own = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+    return ticks[3] + ticks[4] + int(own[11]) + int(own[12]), sum(ticks[:8]), count
 
 
 @contextlib.contextmanager
