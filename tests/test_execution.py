@@ -259,6 +259,26 @@ def test_a_thing_inside_a_closed_one_asks_for_that_one_opened_and_a_step_on_a_th
     assert not checker("switch on toaster", []) and checker.repairs("switch on toaster") == ["plug in toaster"]
 
 
+def test_wiping_with_empty_hands_asks_for_what_the_programs_wipe_with_that_the_scene_has():
+    from plan_kg.datasets import Example
+    from plan_kg.execution.checker import StepChecker, held_while
+
+    programs = [Example("Clean desk", "", ["Find rag", "Grab rag", "Wipe desk", "Put back rag", "Wipe table"]),
+                Example("Dust", "", ["Grab towel", "Find unicorn", "Grab unicorn", "Wipe shelf", "Drop towel"]),
+                Example("Polish", "", ["Grab rag", "Walk to desk", "Wipe desk"])]
+    held = held_while(programs)
+    assert held["WIPE"] == ["rag", "towel", "unicorn"]  # what is put back or dropped is no longer held
+    reference = ["Walk to home office", "Find rag", "Grab rag", "Find desk", "Wipe desk"]
+    for known, expected in ((held, ["grab rag"]), ({"WIPE": ["unicorn", "towel"]}, []), ({}, [])):
+        checker = StepChecker(prepare(reference), held=known)
+        assert checker("walk to home office", []) and checker("find desk", [])
+        assert not checker("wipe desk", [])
+        assert checker._refused[-1]["reason"] == "character does not hold anything in hands"
+        assert checker.repairs("wipe desk") == expected  # a thing the scene lacks is no repair (the unicorn)
+    assert not checker("grab rag", []) and checker("find rag", []) and checker("grab rag", [])
+    assert checker("find desk", []) and checker("wipe desk", [])
+
+
 class Ranked:
     """A mock step selector: the same ranking every turn, "Done" once the plan holds ``last``."""
 

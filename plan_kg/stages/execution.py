@@ -25,6 +25,14 @@ def run(state: PlanState, settings, parts: Parts) -> None:
     from plan_kg.execution.checker import StepChecker
 
     environment = state.environment or prepare(scene=s.scene, scenes=parts.scenes)
-    state.checker = checker = StepChecker(environment, done=parts.domain.done)
+    state.checker = checker = StepChecker(environment, done=parts.domain.done, held=held_by_neighbours(state))
     given = state.accept
     state.accept = checker if given is None else (lambda step, steps: given(step, steps) and checker(step, steps))
+
+
+def held_by_neighbours(state: PlanState) -> dict[str, list[str]]:
+    """What the retrieved programs and the voters hold for each action (a rag to wipe with): the programs of the
+    tasks nearest this one, which evaluation has already kept the task under test out of."""
+    from plan_kg.execution.checker import held_while
+
+    return held_while([*(state.programs or []), *(state.voters or [])])
