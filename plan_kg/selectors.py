@@ -153,9 +153,11 @@ class ScoreSelector:
         if not context.programs:
             return GenerateSelector().choose(context, steps)
         target = self.target_length(context)
-        # At the programs' length the plan ends, unless it has not reached a goal step yet: then it may go on.
+        # At the programs' length the plan ends, unless it has not reached a goal step yet: then it may go on. The
+        # steps the simulator's repairs took are the approach a program writes in its own steps: they do not count.
         reached = not context.goals or set(context.goals) & set(steps)
-        if target is not None and len(steps) >= target and (reached or len(steps) >= target + self.goal_wait):
+        length = len(steps) - context.repaired
+        if target is not None and length >= target and (reached or length >= target + self.goal_wait):
             return Choice([], stop="length")
         shortlist = self.shortlist(context)
         if not hasattr(context.backend, "score"):

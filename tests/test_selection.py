@@ -67,8 +67,11 @@ def test_score_selector_ranks_the_shortlist_and_penalises_repeats(backend, admis
     assert first.ranked[0].step == "walk to living_room"  # both retrieved programs open so
     again = {c.step: c for c in selector.choose(context, ["walk to living_room"]).ranked}
     assert again["walk to living_room"].parts["repeat"] == -1.0
-    # Stops at the median length of the retrieved programs (3 and 5 steps).
+    # Stops at the median length of the retrieved programs (3 and 5 steps), less the steps repairs took.
     assert selector.choose(context, ["a", "b", "c", "d"]).stop == "length"
+    context.repaired = 1
+    assert selector.choose(context, ["a", "b", "c", "d"]).stop is None
+    assert selector.choose(context, ["a", "b", "c", "d", "e"]).stop == "length"
 
 
 def test_a_hints_prior_waits_for_the_steps_the_graph_puts_before_it_and_a_last_step_for_the_end(backend,
