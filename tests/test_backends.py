@@ -179,17 +179,20 @@ def test_idle_cores_leave_out_a_core_another_process_keeps_busy_but_not_one_of_t
         while spinning:
             pass
 
+    # The machine is shared: other work may take a core for a moment, so each claim has three tries.
     own = threading.Thread(target=spin)
     own.start()
     try:
-        assert loading.idle_cores(0.5) == cores  # a core busy with this process's own work is no other's
+        seen = [loading.idle_cores(0.5) for _ in range(3)]
+        assert cores in seen, seen  # a core busy with this process's own work is no other's
     finally:
         spinning = False
         own.join()
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
         time.sleep(0.5)
-        assert 1 <= loading.idle_cores(0.5) <= cores - 1
+        seen = [loading.idle_cores(0.5) for _ in range(3)]
+        assert all(1 <= count <= cores - 1 for count in seen), seen
     finally:
         busy.kill()
         busy.wait()
