@@ -154,7 +154,8 @@ class ScoreSelector:
             return GenerateSelector().choose(context, steps)
         target = self.target_length(context)
         # At the programs' length the plan ends, unless it has not reached a goal step yet: then it may go on. The
-        # steps the simulator's repairs took are the approach a program writes in its own steps: they do not count.
+        # steps the simulator's repairs took (``context.repaired``, where the loop leaves them out) do not count:
+        # they are the approach a program writes in its own steps.
         reached = not context.goals or set(context.goals) & set(steps)
         length = len(steps) - context.repaired
         if target is not None and length >= target and (reached or length >= target + self.goal_wait):

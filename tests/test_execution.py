@@ -263,9 +263,9 @@ def test_wiping_with_empty_hands_asks_for_what_the_programs_wipe_with_that_the_s
     from plan_kg.datasets import Example
     from plan_kg.execution.checker import StepChecker, held_while
 
-    programs = [Example("Clean desk", "", ["Find rag", "Grab rag", "Wipe desk", "Put back rag", "Wipe table"]),
-                Example("Dust", "", ["Grab towel", "Find unicorn", "Grab unicorn", "Wipe shelf", "Drop towel"]),
-                Example("Polish", "", ["Grab rag", "Walk to desk", "Wipe desk"])]
+    programs = [Example("p1", "Clean desk", ["Find rag", "Grab rag", "Wipe desk", "Put back rag", "Wipe table"]),
+                Example("p2", "Dust", ["Grab towel", "Find unicorn", "Grab unicorn", "Wipe shelf", "Drop towel"]),
+                Example("p3", "Polish", ["Grab rag", "Walk to desk", "Wipe desk"])]
     held = held_while(programs)
     assert held["WIPE"] == ["rag", "towel", "unicorn"]  # what is put back or dropped is no longer held
     reference = ["Walk to home office", "Find rag", "Grab rag", "Find desk", "Wipe desk"]

@@ -82,7 +82,7 @@ class StepChecker:
         """The steps that the simulator's refusal of ``step`` asks for first, to try in turn: stand up where the
         character sits or lies, the approach to the step's objects where they were not near, opening them where one
         is closed or the closed thing that holds one, plugging in one unplugged, grabbing the one the step needs in
-        hand (or, where the step needs anything in hand, the thing the domain's programs hold for it that the scene has:
+        hand (or, where the step needs anything in hand, the first thing of ``held`` for its action that the scene has:
         a rag to wipe with), turning to them where the character does not face them; none for a step refused
         otherwise."""
         reason = next((r["reason"] or "" for r in reversed(self._refused) if r["step"] == step), "")
