@@ -95,7 +95,7 @@ class StepContext:
     first: dict[str, list[str]] = field(default_factory=dict)  # step -> the steps the graph puts before it
     last: list[str] = field(default_factory=list)  # the steps the graph says end the task
     memo: dict = field(default_factory=dict)  # a selector's per-plan state (its shortlist)
-    repaired: int = 0  # steps taken for what a refused step asked for, which a length stop does not count
+    repaired: int = 0  # steps the step loop took for what a refused step asked for (the simulator's repairs)
 
 
 @dataclass(frozen=True)

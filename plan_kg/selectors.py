@@ -93,6 +93,9 @@ class ScoreOptions(Options):
                                      "steps) in full every step, whatever their first word.", experiment=True)
     goal_wait: int = option(3, "Steps past the programs' median length a plan may take to reach a goal step.",
                             experiment=True)
+    count_repairs: bool = option(False, "With --execute, the steps repairs take count toward the length stop (by "
+                                 "default a plan may go on past them: they are the approach a program writes).",
+                                 experiment=True)
 
     def check(self) -> None:
         if self.width < 1:
@@ -114,6 +117,7 @@ class ScoreSelector:
         self.hints_in_prompt = options.hints_in_prompt
         self.knowledge_in_full = options.knowledge_in_full
         self.goal_wait = options.goal_wait
+        self.count_repairs = options.count_repairs
 
     def shortlist(self, context: StepContext) -> list[tuple[str, str]]:
         """(admissible step, source) of every candidate, without repeats, "Done" last."""
@@ -154,10 +158,10 @@ class ScoreSelector:
             return GenerateSelector().choose(context, steps)
         target = self.target_length(context)
         # At the programs' length the plan ends, unless it has not reached a goal step yet: then it may go on. The
-        # steps the simulator's repairs took (``context.repaired``, where the loop leaves them out) do not count:
-        # they are the approach a program writes in its own steps.
+        # steps the simulator's repairs took (``context.repaired``) do not count, unless ``count_repairs``: they are
+        # the approach a program writes in its own steps.
         reached = not context.goals or set(context.goals) & set(steps)
-        length = len(steps) - context.repaired
+        length = len(steps) - (0 if self.count_repairs else context.repaired)
         if target is not None and length >= target and (reached or length >= target + self.goal_wait):
             return Choice([], stop="length")
         shortlist = self.shortlist(context)

@@ -127,7 +127,6 @@ def write_plan(
     last: list[str] | None = None,
     opening: list[str] | None = None,
     repairs: Callable[[str], list[str]] | None = None,
-    count_repairs: bool = True,
     on_step: Callable[[StepLoopResult], None] | None = None,
 ) -> StepLoopResult:
     """Write a plan step by step; ``admissible=None`` keeps the generated text (an open domain).
@@ -141,8 +140,8 @@ def write_plan(
     ``opening`` steps (a place the task names), each that ``accept`` takes. Where ``accept`` refuses the best step,
     ``repairs(step)`` may name what its failed precondition asks for first (stand up, find its object, open it, turn
     to it): the first of those that ``accept`` takes is this turn's step (the next turn may then take the refused
-    one); if none is taken, the next ranked step is. Without ``count_repairs``, the selector's length stop leaves
-    the repairs' steps out. ``on_step(written)`` is told of each step taken.
+    one); if none is taken, the next ranked step is, and ``context.repaired`` counts the repairs' steps (the score
+    selector's length stop leaves them out). ``on_step(written)`` is told of each step taken.
     """
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed,
@@ -180,7 +179,7 @@ def write_plan(
             fix = repair(ranked[0].step, written.steps, accept, repairs) if best is None and repairs else None
             if fix is not None:  # this turn takes what the refused step asks for first; the next turn may take it
                 best = Scored(fix, ranked[0].score, {"source": "repair"})
-                context.repaired += not count_repairs
+                context.repaired += 1
             elif best is None:
                 best = next((c for c in ranked[1:] if accept(c.step, written.steps)), None)
             if best is None:

@@ -312,15 +312,18 @@ def test_the_steps_repairs_take_count_toward_the_length_stop_only_when_asked():
     from plan_kg.steps import write_plan
 
     class Counting:  # a mock step selector: the same ranking every turn, stopping at 2 counted steps
+        def __init__(self, count):
+            self.count = count
+
         def choose(self, context, steps):
-            stop = "length" if len(steps) - context.repaired >= 2 else None
+            stop = "length" if len(steps) - (0 if self.count else context.repaired) >= 2 else None
             return Choice([] if stop else [Scored("switch on computer", 0.0, {})], stop=stop)
 
     for count, expected in ((True, ["find computer", "switch on computer"]),
                             (False, ["find computer", "switch on computer"])):
         checker = StepChecker(prepare())
-        written = write_plan("Work", None, None, [], selector=Counting(), accept=checker, max_steps=6,
-                             repairs=checker.repairs, count_repairs=count)
+        written = write_plan("Work", None, None, [], selector=Counting(count), accept=checker, max_steps=6,
+                             repairs=checker.repairs)
         assert written.steps[:2] == expected
         # Counted, the repair's "find computer" ends the plan at 2; not counted, the plan goes on for one more
         # turn, which repeats "switch on computer" and so ends it (the simulator refuses it: already on).

@@ -532,7 +532,7 @@ def test_the_paper_preset_and_its_overrides():
         ("score", 3, True)
     assert default.selector.to_dict() == {"width": 8, "repeat_penalty": 1.0, "hint_bonus": 1.0, "length_stop": True,
                                           "hints_in_prompt": False, "knowledge_in_full": True, "goal_wait": 3,
-                                          "object_bonus": 0.0}
+                                          "object_bonus": 0.0, "count_repairs": False}
     with pytest.raises(PlanKGError, match="unknown preset 'gpt'; choose from: paper"):
         Settings.resolve(selectors, "gpt")
     with pytest.raises(PlanKGError, match="unknown retrieve_by 'steps'; choose from: task, program"):

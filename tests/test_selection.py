@@ -72,6 +72,8 @@ def test_score_selector_ranks_the_shortlist_and_penalises_repeats(backend, admis
     context.repaired = 1
     assert selector.choose(context, ["a", "b", "c", "d"]).stop is None
     assert selector.choose(context, ["a", "b", "c", "d", "e"]).stop == "length"
+    counting = ScoreSelector(ScoreOptions(repeat_penalty=1.0, length_stop=True, count_repairs=True))
+    assert counting.choose(context, ["a", "b", "c", "d"]).stop == "length"
 
 
 def test_a_hints_prior_waits_for_the_steps_the_graph_puts_before_it_and_a_last_step_for_the_end(backend,

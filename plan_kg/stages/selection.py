@@ -28,9 +28,6 @@ class Settings(Options):
                                   "ends it.", experiment=True)
     repair: bool = option(True, "With --execute, a step the simulator refuses for a precondition first gets the step "
                           "it asks for (stand up, find its object, open it, turn to it).", experiment=True)
-    count_repairs: bool = option(False, "With --execute, the steps repairs take count toward the length stop (by "
-                                 "default a plan may go on past them: they are the approach a program writes).",
-                                 experiment=True)
 
     def check(self) -> None:
         if self.max_steps < 1:
@@ -70,7 +67,6 @@ def run(state: PlanState, settings, parts: Parts) -> None:
         last=state.last,
         opening=[f"walk to {place}"] if place else None,
         repairs=repairs(state, parts) if state.checker is not None and s.repair else None,
-        count_repairs=s.count_repairs,
         on_step=on_step,
     )
     state.steps = list(state.written.steps)
