@@ -11,7 +11,6 @@ A file that is no such set stops the run with a one-line error; a task the plann
 
 import argparse
 import json
-import re
 import statistics
 import sys
 import time
@@ -21,6 +20,7 @@ import torch
 
 from plan_kg import get_planner
 from plan_kg.errors import PlanKGError
+from plan_kg.parsing import one_line
 
 HERE = Path(__file__).resolve().parent
 TASK_FORMAT = '{"task": TEXT, "all": [[STEP, ...], ...], "none": [STEP, ...]}'
@@ -56,7 +56,7 @@ def is_steps(value) -> bool:
 
 def cell(text: str) -> str:
     """Text as one cell of a Markdown table: one line, no control characters, no bare column bar."""
-    return " ".join(re.sub(r"[\x00-\x1f\x7f]", " ", text).split()).replace("|", "\\|")
+    return one_line(text).replace("|", "\\|")
 
 
 def check(steps: list[str], expected: dict) -> list[str]:
@@ -92,9 +92,10 @@ def main() -> None:
         raise SystemExit(f"everyday: {error}") from None
     rows = []
     for expected in tasks:
-        rows.append(plan_row(planner, expected))
-        print(f"{'pass' if rows[-1]['passed'] else 'FAIL'} {expected['task']!r}: "
-              f"{'; '.join(rows[-1]['steps'] or rows[-1]['missed'])}", file=sys.stderr)
+        row = plan_row(planner, expected)
+        rows.append(row)
+        print(f"{'pass' if row['passed'] else 'FAIL'} {expected['task']!r}: {'; '.join(row['steps'] or row['missed'])}",
+              file=sys.stderr)
     report = {"tasks": len(rows), "passed": sum(r["passed"] for r in rows),
               "pass_rate": sum(r["passed"] for r in rows) / len(rows),
               "median_seconds": statistics.median(r["seconds"] for r in rows), "threads": torch.get_num_threads(),

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from plan_kg.knowledge import room_named as domain_room
-from plan_kg.parsing import MAX_TASK_CHARS, tag
+from plan_kg.parsing import MAX_TASK_CHARS, one_line, tag
 
 # Words for a room that are not its name; each applies only where the domain has that room.
 ROOM_ALIASES = {
@@ -98,7 +98,7 @@ class Condition:
 
 def parse(task: str, rooms: Sequence[str] = ()) -> Condition:
     """The condition of ``task``; places are read only as one of ``rooms`` (the domain's, ``Domain.rooms``)."""
-    text = " ".join(re.sub(r"[\x00-\x1f\x7f]", " ", str(task)).split())
+    text = one_line(str(task))
     if len(text) > MAX_TASK_CHARS:  # the planner refuses such a task; its words are not worth tagging
         return Condition(text, text)
     body = re.sub(r"^task:\s*", "", text, flags=re.IGNORECASE)

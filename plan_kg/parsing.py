@@ -23,9 +23,14 @@ DROPPED_TAGS = {"DT", "PRP$"}
 MAX_TASK_CHARS = 500  # a task is a line; anything longer is a mistake, and would swamp the prompt
 
 
+def one_line(text: str) -> str:
+    """``text`` with its control characters and runs of white space as single spaces, stripped."""
+    return " ".join(re.sub(r"[\x00-\x1f\x7f]", " ", text).split())
+
+
 def normalize_task(task: str) -> str:
     """Collapse white space and control characters; refuse a task with no words, or one too long."""
-    text = " ".join(re.sub(r"[\x00-\x1f\x7f]", " ", task).split())
+    text = one_line(task)
     if not text:
         raise PlanKGError("the task is empty: give a task such as 'Watch TV'")
     if not any(ch.isalnum() for ch in text):

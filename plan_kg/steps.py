@@ -140,8 +140,8 @@ def write_plan(
     ``opening`` steps (a place the task names), each that ``accept`` takes. Where ``accept`` refuses the best step,
     ``repairs(step)`` may name what its failed precondition asks for first (stand up, find its object, open it, turn
     to it): the first of those that ``accept`` takes is this turn's step (the next turn may then take the refused
-    one); if none is taken, the next ranked step is, and ``context.repaired`` counts the repairs' steps (the score
-    selector's length stop leaves them out). ``on_step(written)`` is told of each step taken.
+    one), and ``context.repaired`` counts it (the score selector's length stop leaves such steps out); if none is
+    taken, the next ranked step is. ``on_step(written)`` is told of each step taken.
     """
     selector = selector or GenerateSelector()
     context = StepContext(task, backend, admissible, knowledge, exemplar, list(programs or []), done, threshold, seed,
