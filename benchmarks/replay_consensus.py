@@ -16,12 +16,10 @@ import argparse
 import json
 import math
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 from plan_kg import parsing, plugins
 from plan_kg.conditions import parse
-from plan_kg.domains import Domain
 from plan_kg.errors import PlanKGError
 from plan_kg.evaluation import EvaluationContext, Options, call, select_tasks
 from plan_kg.settings import ABLATIONS
@@ -31,18 +29,6 @@ from plan_kg.state import PlanState
 
 BEFORE_THE_STEP_LOOP = STAGES[: [name for name, _ in STAGES].index("execution")]
 LOWER_IS_BETTER = ("wmd",)
-
-
-def value(text: str):
-    """A setting's value as ``-o`` gives it: true / false, a number, or the text."""
-    if text in ("true", "false"):
-        return text == "true"
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
 
 
 def replay(run: Path, planner_name: str, changes: dict) -> list[dict]:
@@ -58,11 +44,9 @@ def replay(run: Path, planner_name: str, changes: dict) -> list[dict]:
     dataset = plugins.dataset(meta["dataset"], Path(meta["data_dir"]))
     options = Options(dataset=meta["dataset"], out=run, data_dir=Path(meta["data_dir"]), unseen=meta.get("unseen"))
     context = EvaluationContext(dataset, options)
-    steps = tuple(dataset.admissible_steps())
-    domain = plugins.domain(dataset.name, steps=steps) if plugins.registered("domains", dataset.name) \
-        else Domain(dataset.name, steps)
+    domain = context.domain()
     planner = plugins.get_planner(domain=domain, seed=meta.get("seed", 0), generation=False, **settings)
-    if changes:
+    if changes:  # as -o gives them, text: each setting reads its own type
         planner = planner.with_settings(**changes)
     examples = {e.id: e for e in select_tasks(dataset, meta["setting"], meta.get("seed", 0),
                                               meta.get("constructed", False))}
@@ -72,15 +56,11 @@ def replay(run: Path, planner_name: str, changes: dict) -> list[dict]:
         if record["planner"] != planner_name or record.get("error") or record["id"] not in examples or not consensus:
             continue
         example = examples[record["id"]]
-        condition = parse(parsing.normalize_task(example.task), domain.rooms)
+        task = parsing.normalize_task(example.task)
+        condition = parse(task, domain.rooms)
         if condition.parts or record["trace"]["settings"].get("execute"):
             continue
-
-        def retriever(text, k, by, pick, about, weight, example=example):  # as evaluation's plan planner retrieves
-            query = replace(example, task=text, sources=example.source_tasks)
-            return context.pool().nearest(query, k, by=by, pick=pick, about=about, weight=weight)[::-1]
-
-        state = PlanState(parsing.normalize_task(example.task), condition=condition, retriever=retriever)
+        state = PlanState(task, condition=condition, retriever=context.retriever(example))
         for _, stage in BEFORE_THE_STEP_LOOP:
             stage.run(state, planner.settings, planner)
         state.steps = list(consensus["model_steps"])
@@ -124,7 +104,7 @@ def main() -> None:
     parser.add_argument("--planner", default="plan")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    changes = {key: value(text) for key, text in args.option}
+    changes = dict(args.option)
     try:
         replayed = replay(args.run, args.planner, changes)
         result = scored(replayed, json.loads((args.run / "run.json").read_text(encoding="utf-8"))["dataset"])

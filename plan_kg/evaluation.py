@@ -12,7 +12,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -98,17 +98,30 @@ class EvaluationContext:
             self._pool = Pool(self.dataset.programs(), self.translator(), unseen=self.options.unseen)
         return self._pool
 
-    def plan_planner(self):
-        """The PLAN planner (a ``plan_kg.Planner``) on the dataset's domain and admissible steps, built once."""
+    def domain(self):
+        """The dataset's domain (its plugin, or one of its admissible steps alone) with the dataset's steps."""
         from plan_kg.domains import Domain
 
+        name, steps = self.dataset.name, tuple(self.dataset.admissible_steps())
+        return plugins.domain(name, steps=steps) if plugins.registered("domains", name) else Domain(name, steps)
+
+    def plan_planner(self):
+        """The PLAN planner (a ``plan_kg.Planner``) on the dataset's domain and admissible steps, built once."""
         if self._planner is None:
-            name, steps = self.dataset.name, tuple(self.dataset.admissible_steps())
-            domain = plugins.domain(name, steps=steps) if plugins.registered("domains", name) else Domain(name, steps)
             self._planner = plugins.get_planner(backend=self.options.backend, model=self.options.model,
-                                                domain=domain, seed=self.options.seed,
+                                                domain=self.domain(), seed=self.options.seed,
                                                 backend_options=self.options.backend_options, **self.options.settings)
         return self._planner
+
+    def retriever(self, example: Example) -> Callable[..., list[Example]]:
+        """The planner's retriever for ``example``: the pool without the task under test (nor those a variant was
+        made from), most similar last, as the planner retrieves, for the task or for each part of a composite one."""
+
+        def retrieve(text: str, k: int, by: str, pick: str, about: str, weight: float) -> list[Example]:
+            query = replace(example, task=text, sources=example.source_tasks)
+            return self.pool().nearest(query, k, by=by, pick=pick, about=about, weight=weight)[::-1]
+
+        return retrieve
 
     def nearest(self, example: Example) -> Example | None:
         """The most similar other task in the pool: LLMaP's one exemplar."""

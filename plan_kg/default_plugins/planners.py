@@ -5,7 +5,6 @@ Each factory gets the evaluation's ``plan_kg.evaluation.EvaluationContext`` and 
 task (``plan_kg.datasets.Example``) to ``{"steps": [...], "trace": {...}, "timings": {...}}``.
 """
 
-from dataclasses import replace
 from functools import partial
 
 from plan_kg import config
@@ -29,16 +28,10 @@ def plan(context, changes: dict | None = None, scene_only: bool = False):
         context.pool().embedded(by)
 
     def run_plan(example: Example) -> dict:
-        # The pool without the task under test (nor those a variant was made from), most similar last, as the
-        # planner retrieves: for the task, or for each part of a composite one.
-        def retriever(text: str, k: int, by: str, pick: str, about: str, weight: float) -> list[Example]:
-            query = replace(example, task=text, sources=example.source_tasks)
-            return context.pool().nearest(query, k, by=by, pick=pick, about=about, weight=weight)[::-1]
-
         # With the simulator, each step runs in the task's environment, the one the metrics judge in.
         task_scene = planner.settings.execution.execute and not scene_only
         environment = task_environment(tuple(example.steps)) if task_scene else None
-        return plan_result(planner.plan(example.task, retriever=retriever, environment=environment))
+        return plan_result(planner.plan(example.task, retriever=context.retriever(example), environment=environment))
 
     return run_plan
 
